@@ -1,0 +1,62 @@
+"""The constraint report of a plan: C1-C11 of Eq. 17 plus the clearance of every flown segment.
+
+Each entry is ``{"satisfied": bool, "count": violations, "worst": largest violation (0 if none), "text"}``.
+Reading of the paper used here:
+
+- C4 and C8 (``Ob < z``) are checked with the scenario's ``clearance_m``: ``z - Ob(x, y) >= clearance_m``.
+- C10 covers the powers of all N devices (the encoding carries them all).
+- C11 (``R_ij >= R_th``) is part of the coverage definition (DESIGN.md 4): a device in range whose rate is
+  below R_th is not covered, so C11 holds for every served pair by construction; ``count`` reports how many
+  in-range pairs were excluded by it.
+- ``clearance``: every point of every flown piece, sampled at most ``spacing_m`` apart, is at least
+  ``clearance_m`` above the terrain (DESIGN.md 4, "collision-free").
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["constraint_report"]
+
+
+def _box(values, lo, hi, text):
+    v = np.asarray(values, dtype=float).ravel()
+    excess = np.maximum(np.maximum(lo - v, v - hi), 0.0) if v.size else np.zeros(0)
+    n_bad = int((excess > 0).sum())
+    return {"satisfied": n_bad == 0, "count": n_bad, "worst": float(excess.max(initial=0.0)), "text": text}
+
+
+def _floor(values, floor, text):
+    v = np.asarray(values, dtype=float).ravel()
+    short = np.maximum(floor - v, 0.0)
+    n_bad = int((short > 0).sum())
+    return {"satisfied": n_bad == 0, "count": n_bad, "worst": float(short.max(initial=0.0)), "text": text}
+
+
+def constraint_report(plan, spacing_m: float = 0.25) -> dict:
+    sc = plan.scenario
+    q, w = plan.hover_points, plan.waypoints
+    ter = sc.terrain
+    zlo, zhi = sc.hover_altitude_m
+    margin = sc.clearance_m
+    clearance = plan.segment_clearance_m(spacing_m)
+    report = {
+        "C1": _box(q[:, 0], *sc.area_x_m, "hover x within the area"),
+        "C2": _box(q[:, 1], *sc.area_y_m, "hover y within the area"),
+        "C3": _box(q[:, 2], zlo, zhi, "Zmin <= hover z <= d_max"),
+        "C4": _floor(q[:, 2] - ter.height(q[:, 0], q[:, 1]), margin, "hover z - Ob(x, y) >= clearance_m"),
+        "C5": _box(w[..., 0], *sc.area_x_m, "waypoint x within the area"),
+        "C6": _box(w[..., 1], *sc.area_y_m, "waypoint y within the area"),
+        "C7": _box(w[..., 2], *sc.waypoint_altitude_m, "Zmin <= waypoint z <= Zmax"),
+        "C8": _floor(w[..., 2] - ter.height(w[..., 0], w[..., 1]), margin, "waypoint z - Ob(x, y) >= clearance_m"),
+        "C9": _box(plan.charging_power_w, *sc.power.charging_w, "Pc_min <= Pc <= Pc_max"),
+        "C10": _box(plan.device_power_w, *sc.power.device_w, "Pt_min <= Pt <= Pt_max"),
+        "C11": {"satisfied": True, "count": int(plan.evaluation.below_rate_count.sum()), "worst": 0.0,
+                "text": "R_ij >= R_th for every served pair (count: in-range pairs excluded by it)"},
+        "clearance": _floor(clearance, margin, f"every flown point >= clearance_m above Ob (sampled every "
+                                               f"{spacing_m:g} m)"),
+    }
+    report["clearance"]["min_clearance_m"] = float(clearance.min()) if clearance.size else float("inf")
+    report["clearance"]["colliding_segments"] = [int(i) for i in np.flatnonzero(clearance < margin)]
+    report["feasible"] = all(v["satisfied"] for k, v in report.items() if isinstance(v, dict))
+    return report

@@ -1,0 +1,183 @@
+"""The vectorized evaluator: objectives f1, f2 (Eq. 12-15) and f3 (Eq. 16) over a whole population.
+
+Population contract (used by every stage): hover points ``Q`` of shape ``(P, M, 3)``, charging powers ``Pc``
+of shape ``(P, M)``, device powers ``Pt`` of shape ``(P, N)``, waypoints ``W`` of shape ``(P, M, K, 3)``.
+
+Only device/hover pairs within the coverage radius matter, and with d_max = 20 m over a 500 m square a hover
+point has a handful of them.  So the evaluator takes candidate pairs from a uniform-grid spatial hash of the
+devices (cells d_max wide, 3 x 3 block per hover point, see ``_grid.py``) for all ``P*M`` hover points at once,
+keeps those inside the radius, and evaluates the channel, rate and times on that sparse list only;
+per-hover-point sums and maxima are bincount / ufunc.at reductions.  A dense ``P*M x N`` distance matrix (even as
+one matrix product) costs about 8 ms for P=50, M=20, N=1000; the sparse path costs a fraction of that.  No
+Python loop runs over individuals, hover points or devices.
+
+Coverage modes (DESIGN.md 4):
+
+- ``paper``: Eq. 12 as printed.  A device is covered at every hover point with ``d_ij <= d_max`` and
+  ``R_ij >= R_th``; it is charged and collected at each of them and counts once per hover point.
+- ``distinct``: each covered device counts once and is served at one hover point only, the one with the best
+  expected channel gain (ties: the lower hover index).  A hover point that serves nobody is empty and costs the
+  penalty ``Pe``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._physics import achievable_rate_bps, channel_gain
+from ._validation import check_choice
+
+__all__ = ["COVERAGE_MODES", "HoverEvaluation", "PairTable", "evaluate_hover", "tour_nodes", "tour_length_m",
+           "segment_clearance_m", "flown_segments"]
+
+COVERAGE_MODES = ("distinct", "paper")
+
+
+@dataclass(frozen=True)
+class PairTable:
+    """Every device/hover pair within the coverage radius, flattened; ``row = p * M + j``."""
+
+    row: np.ndarray          #: (E,) flat hover index p*M + j
+    device: np.ndarray       #: (E,) device index i
+    distance_m: np.ndarray   #: (E,) d_ij
+    gain: np.ndarray         #: (E,) E|h_ij|^2 (Eq. 7)
+    rate_bps: np.ndarray     #: (E,) R_ij at the device's power (Eq. 8)
+    covered: np.ndarray      #: (E,) d_ij <= d_max and R_ij >= R_th
+    served: np.ndarray       #: (E,) the pair counts in f1/f2 (all covered pairs in paper mode)
+
+
+@dataclass(frozen=True)
+class HoverEvaluation:
+    """Objectives and per-hover-point times of a population (leading axis P)."""
+
+    f1: np.ndarray                 #: (P,) covered devices (Eq. 12)
+    f2: np.ndarray                 #: (P,) sum Th + sum Td + n Pe, s (Eq. 15)
+    charging_time_s: np.ndarray    #: (P, M) Tc_j (Eq. 13a)
+    data_time_s: np.ndarray        #: (P, M) Tdc_j (Eq. 13b)
+    hover_time_s: np.ndarray       #: (P, M) Th_j (Eq. 14)
+    time_difference_s: np.ndarray  #: (P, M) Td_j = |Tc_j - Tdc_j|
+    served_count: np.ndarray       #: (P, M) Ac_j
+    n_empty: np.ndarray            #: (P,) hover points serving nobody
+    below_rate_count: np.ndarray   #: (P, M) pairs within d_max whose rate is below R_th (not covered)
+    pairs: PairTable | None = None
+
+
+def _as_population(a, ndim):
+    a = np.asarray(a, dtype=float)
+    return a[None] if a.ndim == ndim - 1 else a
+
+
+def evaluate_hover(scenario, hover_points, charging_power_w, device_power_w, *, coverage_mode="distinct",
+                   return_pairs=False) -> HoverEvaluation:
+    """f1, f2 and the per-hover-point times of ``P`` candidate solutions at once.
+
+    ``hover_points`` is ``(P, M, 3)`` or ``(M, 3)``; ``charging_power_w`` ``(P, M)`` or ``(M,)``;
+    ``device_power_w`` ``(P, N)`` or ``(N,)``.  Box constraints are not enforced here (see
+    ``constraint_report``): the evaluator computes the model for whatever it is given.
+    """
+    check_choice(coverage_mode, "coverage_mode", COVERAGE_MODES)
+    q = _as_population(hover_points, 3)
+    pc = _as_population(charging_power_w, 2)
+    pt = _as_population(device_power_w, 2)
+    n_pop, m = q.shape[:2]
+    s = scenario.devices_m
+    n = s.shape[0]
+    radio = scenario.radio
+    dmax = scenario.coverage_radius_m
+
+    qxy = q[..., :2].reshape(-1, 2)
+    z = q[..., 2].reshape(-1)
+    row, dev = scenario.device_grid.candidates(qxy)
+    dx = s[dev, 0] - qxy[row, 0]
+    dy = s[dev, 1] - qxy[row, 1]
+    zr = z[row]
+    d = np.sqrt(dx * dx + dy * dy + zr * zr)
+    inside = d <= dmax
+    row, dev, d, zr = row[inside], dev[inside], d[inside], zr[inside]
+
+    gain = channel_gain(zr, d, radio)
+    pop = row // m
+    rate = achievable_rate_bps(pt[pop, dev], gain, radio)
+    covered = rate >= radio.rate_min_bps
+
+    if coverage_mode == "paper":
+        served = covered
+    else:
+        served = np.zeros_like(covered)
+        idx = np.flatnonzero(covered)
+        if idx.size:
+            key = pop[idx] * n + dev[idx]
+            order = idx[np.lexsort((row[idx], -gain[idx], key))]
+            sorted_key = pop[order] * n + dev[order]
+            first = np.ones(order.size, dtype=bool)
+            first[1:] = sorted_key[1:] != sorted_key[:-1]
+            served[order[first]] = True
+
+    n_rows = n_pop * m
+    sr = row[served]
+    count = np.bincount(sr, minlength=n_rows)
+    tdc = np.bincount(sr, weights=radio.data_bits / rate[served], minlength=n_rows)
+    far = np.zeros(n_rows)
+    np.maximum.at(far, sr, d[served])
+    pc_flat = pc.reshape(-1)
+    tc = np.where(count > 0, radio.energy_j * (far + radio.tau_m) ** 2 / (radio.gamma * pc_flat), 0.0)
+    th = np.maximum(tc, tdc)
+    td = np.abs(tc - tdc)
+    empty = count == 0
+    below = np.bincount(row[~covered], minlength=n_rows)
+
+    shape = (n_pop, m)
+    n_empty = empty.reshape(shape).sum(1)
+    f1 = count.reshape(shape).sum(1).astype(float)
+    f2 = (th + td).reshape(shape).sum(1) + n_empty * scenario.penalty_s
+    pairs = PairTable(row, dev, d, gain, rate, covered, served) if return_pairs else None
+    return HoverEvaluation(f1=f1, f2=f2, charging_time_s=tc.reshape(shape), data_time_s=tdc.reshape(shape),
+                           hover_time_s=th.reshape(shape), time_difference_s=td.reshape(shape),
+                           served_count=count.reshape(shape), n_empty=n_empty,
+                           below_rate_count=below.reshape(shape), pairs=pairs)
+
+
+def tour_nodes(hover_points, waypoints) -> np.ndarray:
+    """The closed tour's vertices in flight order, shape ``(..., M * (K + 1), 3)``:
+    q_1, w_1^1..w_1^K, q_2, ..., q_M, w_M^1..w_M^K (then back to q_1)."""
+    q = np.asarray(hover_points, dtype=float)
+    w = np.asarray(waypoints, dtype=float)
+    nodes = np.concatenate([q[..., None, :], w], axis=-2)
+    return nodes.reshape(*nodes.shape[:-3], -1, 3)
+
+
+def flown_segments(hover_points, waypoints) -> tuple[np.ndarray, np.ndarray]:
+    """Start and end points of every straight piece of the closed tour, each ``(..., M * (K + 1), 3)``."""
+    nodes = tour_nodes(hover_points, waypoints)
+    return nodes, np.roll(nodes, -1, axis=-2)
+
+
+def tour_length_m(hover_points, waypoints) -> np.ndarray:
+    """f3 of Eq. 16 for the closed tour (q_{M+1} = q_1): the summed length of every flown piece."""
+    a, b = flown_segments(hover_points, waypoints)
+    return np.sqrt(((b - a) ** 2).sum(-1)).sum(-1)
+
+
+def segment_clearance_m(terrain, starts, ends, spacing_m: float = 0.25) -> np.ndarray:
+    """Least ``z - Ob(x, y)`` along each straight segment, sampled at most ``spacing_m`` apart (both ends
+    included).  ``starts``/``ends`` have shape ``(..., 3)``; the result has their leading shape."""
+    a = np.asarray(starts, dtype=float)
+    b = np.asarray(ends, dtype=float)
+    lead = a.shape[:-1]
+    a = a.reshape(-1, 3)
+    b = b.reshape(-1, 3)
+    if a.shape[0] == 0:
+        return np.zeros(lead)
+    length = np.sqrt(((b - a) ** 2).sum(-1))
+    n_samples = np.ceil(length / spacing_m).astype(np.int64) + 1
+    seg = np.repeat(np.arange(a.shape[0]), n_samples)
+    offsets = np.cumsum(n_samples) - n_samples
+    k = np.arange(seg.size) - offsets[seg]
+    t = k / np.maximum(n_samples[seg] - 1, 1)
+    p = a[seg] + t[:, None] * (b[seg] - a[seg])
+    clearance = p[:, 2] - terrain.height(p[:, 0], p[:, 1])
+    out = np.full(a.shape[0], np.inf)
+    np.minimum.at(out, seg, clearance)
+    return out.reshape(lead)

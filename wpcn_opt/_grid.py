@@ -1,0 +1,49 @@
+"""A uniform-grid spatial hash of the device positions, for the evaluator's neighbour search.
+
+Cells are ``coverage_radius_m`` wide, so every device within the coverage radius of a point lies in the 3 x 3
+block of cells around it.  A query returns candidate (hover, device) pairs for a whole population at once with
+array operations only (repeat / cumsum), about 9 x N x (cell area / total area) candidates per hover point.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["DeviceGrid"]
+
+
+class DeviceGrid:
+    def __init__(self, devices_m: np.ndarray, area_x_m, area_y_m, cell_m: float):
+        self.x0, self.y0 = float(area_x_m[0]), float(area_y_m[0])
+        self.cell_m = float(cell_m)
+        self.nx = max(1, int(np.ceil((area_x_m[1] - area_x_m[0]) / cell_m)))
+        self.ny = max(1, int(np.ceil((area_y_m[1] - area_y_m[0]) / cell_m)))
+        cid = self._cell_id(devices_m[:, 0], devices_m[:, 1])
+        self.order = np.argsort(cid, kind="stable")
+        counts = np.bincount(cid, minlength=self.nx * self.ny)
+        self.start = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        self.count = counts
+
+    def _cell_xy(self, x, y):
+        ix = np.clip(np.floor((x - self.x0) / self.cell_m).astype(np.int64), 0, self.nx - 1)
+        iy = np.clip(np.floor((y - self.y0) / self.cell_m).astype(np.int64), 0, self.ny - 1)
+        return ix, iy
+
+    def _cell_id(self, x, y):
+        ix, iy = self._cell_xy(x, y)
+        return ix * self.ny + iy
+
+    def candidates(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(query index, device index) of every device in the 3 x 3 cells around each query point."""
+        ix, iy = self._cell_xy(xy[:, 0], xy[:, 1])
+        off = np.array([-1, 0, 1])
+        jx = ix[:, None, None] + off[None, :, None]
+        jy = iy[:, None, None] + off[None, None, :]
+        ok = (jx >= 0) & (jx < self.nx) & (jy >= 0) & (jy < self.ny)
+        cells = np.where(ok, jx * self.ny + jy, 0).reshape(len(xy), 9)
+        cnt = np.where(ok.reshape(len(xy), 9), self.count[cells], 0).ravel()
+        total = int(cnt.sum())
+        query = np.repeat(np.repeat(np.arange(len(xy)), 9), cnt)
+        first = np.repeat(self.start[cells.ravel()], cnt)
+        within = np.arange(total) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+        return query, self.order[first + within]

@@ -1,0 +1,162 @@
+"""Parameter groups of a scenario: radio/charging, power bounds, UAV propulsion.
+
+Each default is either a value the paper states (section "Simulation results" of Pan et al. 2023) or, where the
+paper is silent, a documented choice (see ``docs/model.md`` and DESIGN.md sections 4 and 9):
+
+=========================  ===========  ===========================================================
+field                      default      source
+=========================  ===========  ===========================================================
+gamma                      36           paper (charging constant of Eq. 2)
+tau_m                      30 m         paper (Friis adjustment of Eq. 2)
+energy_j                   10 J         paper (energy a WD needs, e)
+data_bits                  1e8 bit      paper (u = 100 Mbit)
+bandwidth_hz               1e6 Hz       paper (B)
+noise_dbm                  -100 dBm     paper (sigma^2)
+beta0_db                   -60 dB       paper (reference path loss)
+path_loss_exponent         2.0          not stated; fitted to the paper's K-means times (DESIGN.md 9)
+nlos_factor                0.2          paper (kappa)
+los_c, los_d               10, 0.6      paper (C, D of Eq. 6)
+rate_min_bps               5e5 bit/s    paper (R_th)
+charging_w                 [1, 3] W     paper (Pc_min, Pc_max)
+device_w                   [0.1, 1] W   paper (Pt_min, Pt_max)
+blade_profile_w            79.86 W      standard rotary-wing model (Zeng, Xu, Zhang, TWC 2019)
+induced_w                  88.63 W      same
+tip_speed_mps              120 m/s      same
+induced_velocity_mps       4.03 m/s     same
+fuselage_drag_ratio        0.6          same
+air_density_kg_m3          1.225        same
+rotor_solidity             0.05         same
+rotor_disc_area_m2         0.503 m^2    same
+mass_kg                    2.04 kg      same (aircraft weight W = 20 N)
+speed_mps                  10.21 m/s    the minimum-power speed of this model (paper, Discussion A)
+=========================  ===========  ===========================================================
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+
+from ._errors import ValidationError
+from ._validation import check_interval, check_real
+
+__all__ = ["RadioParams", "PowerBounds", "UAVParams", "GRAVITY_MPS2"]
+
+#: standard gravity, used by the potential-energy term of Eq. 11
+GRAVITY_MPS2 = 9.80665
+
+
+def _from_mapping(cls, data, owner):
+    if not isinstance(data, dict):
+        raise ValidationError(f"The '{owner}' field must be an object. Got {type(data).__name__} instead.")
+    names = {f.name for f in fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ValidationError(f"The '{owner}' field has unknown key(s) {unknown}; accepted keys are {sorted(names)}.")
+    return cls(**data)
+
+
+@dataclass(frozen=True)
+class RadioParams:
+    """Charging (Eq. 2-3) and data-collection (Eq. 4-8) constants."""
+
+    gamma: float = 36.0
+    tau_m: float = 30.0
+    energy_j: float = 10.0
+    data_bits: float = 1e8
+    bandwidth_hz: float = 1e6
+    noise_dbm: float = -100.0
+    beta0_db: float = -60.0
+    path_loss_exponent: float = 2.0
+    nlos_factor: float = 0.2
+    los_c: float = 10.0
+    los_d: float = 0.6
+    rate_min_bps: float = 5e5
+
+    def __post_init__(self):
+        o = "radio"
+        pos = dict(lo=0.0, lo_open=True, owner=o)
+        for name in ("gamma", "energy_j", "data_bits", "bandwidth_hz", "los_c", "los_d"):
+            object.__setattr__(self, name, check_real(getattr(self, name), name, **pos))
+        object.__setattr__(self, "tau_m", check_real(self.tau_m, "tau_m", owner=o, lo=0.0))
+        object.__setattr__(self, "noise_dbm", check_real(self.noise_dbm, "noise_dbm", owner=o, lo=-300, hi=100))
+        object.__setattr__(self, "beta0_db", check_real(self.beta0_db, "beta0_db", owner=o, lo=-300, hi=100))
+        object.__setattr__(self, "path_loss_exponent",
+                           check_real(self.path_loss_exponent, "path_loss_exponent", owner=o, lo=1.0, hi=6.0))
+        object.__setattr__(self, "nlos_factor", check_real(self.nlos_factor, "nlos_factor", owner=o, lo=0.0, hi=1.0))
+        object.__setattr__(self, "rate_min_bps", check_real(self.rate_min_bps, "rate_min_bps", owner=o, lo=0.0))
+
+    @property
+    def noise_w(self) -> float:
+        """Noise power sigma^2 in W (from dBm)."""
+        return 10.0 ** ((self.noise_dbm - 30.0) / 10.0)
+
+    @property
+    def beta0(self) -> float:
+        """Reference channel power gain beta_0 (linear, from dB)."""
+        return 10.0 ** (self.beta0_db / 10.0)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data) -> RadioParams:
+        return _from_mapping(cls, data, "radio")
+
+
+@dataclass(frozen=True)
+class PowerBounds:
+    """Box bounds of the UAV's charging power (C9) and the devices' transmit powers (C10), in W."""
+
+    charging_w: tuple[float, float] = (1.0, 3.0)
+    device_w: tuple[float, float] = (0.1, 1.0)
+
+    def __post_init__(self):
+        object.__setattr__(self, "charging_w",
+                           check_interval(self.charging_w, "charging_w", owner="power", lo=0.0, lo_open=True))
+        object.__setattr__(self, "device_w",
+                           check_interval(self.device_w, "device_w", owner="power", lo=0.0, lo_open=True))
+
+    def to_dict(self) -> dict:
+        return {"charging_w": list(self.charging_w), "device_w": list(self.device_w)}
+
+    @classmethod
+    def from_dict(cls, data) -> PowerBounds:
+        return _from_mapping(cls, data, "power")
+
+
+@dataclass(frozen=True)
+class UAVParams:
+    """Rotary-wing propulsion constants (Eq. 9 with the corrected induced term), mass and cruise speed.
+
+    ``speed_mps=None`` means the minimum-power speed of these constants (10.21 m/s for the defaults).
+    """
+
+    speed_mps: float | None = None
+    mass_kg: float = 2.04
+    blade_profile_w: float = 79.86
+    induced_w: float = 88.63
+    tip_speed_mps: float = 120.0
+    induced_velocity_mps: float = 4.03
+    fuselage_drag_ratio: float = 0.6
+    air_density_kg_m3: float = 1.225
+    rotor_solidity: float = 0.05
+    rotor_disc_area_m2: float = 0.503
+
+    def __post_init__(self):
+        pos = dict(lo=0.0, lo_open=True, owner="uav")
+        for f in fields(self):
+            if f.name == "speed_mps":
+                continue
+            object.__setattr__(self, f.name, check_real(getattr(self, f.name), f.name, **pos))
+        if self.speed_mps is None:
+            from ._physics import minimum_power_speed
+            object.__setattr__(self, "speed_mps", minimum_power_speed(self))
+        else:
+            object.__setattr__(self, "speed_mps", check_real(self.speed_mps, "speed_mps", hi=200.0, **pos))
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data) -> UAVParams:
+        return _from_mapping(cls, data, "uav")

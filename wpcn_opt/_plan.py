@@ -1,0 +1,199 @@
+"""The Plan: the one object every stage takes and returns (DESIGN.md 3 and 6)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from ._errors import ValidationError
+from ._evaluate import (
+    COVERAGE_MODES,
+    HoverEvaluation,
+    evaluate_hover,
+    flown_segments,
+    segment_clearance_m,
+    tour_length_m,
+)
+from ._jsonio import read_json, write_json_atomic
+from ._physics import route_energy_j
+from ._scenario import Scenario
+from ._validation import check_array, check_choice, check_real
+
+__all__ = ["Plan", "Objectives", "PLAN_FORMAT", "PLAN_VERSION", "DEFAULT_SAMPLE_SPACING_M"]
+
+PLAN_FORMAT = "wpcn-plan"
+PLAN_VERSION = 1
+#: spacing of the dense clearance sampling of flown segments
+DEFAULT_SAMPLE_SPACING_M = 0.25
+_ATOL = 1e-9  # bound checks tolerate rounding of values written by other tools
+
+
+@dataclass(frozen=True)
+class Objectives:
+    f1: float  #: covered devices (Eq. 12)
+    f2: float  #: time-efficiency objective, s (Eq. 15)
+    f3: float  #: closed tour length, m (Eq. 16)
+
+    def to_dict(self) -> dict:
+        return {"f1": self.f1, "f2": self.f2, "f3": self.f3}
+
+
+def _bounded(arr, name, lo, hi):
+    bad = (arr < lo - _ATOL) | (arr > hi + _ATOL)
+    if bad.any():
+        idx = [int(i) for i in np.argwhere(bad)[0]]
+        raise ValidationError(f"The '{name}' field of Plan must hold values in [{lo:g}, {hi:g}]. "
+                              f"Got {arr[tuple(idx)]!r} at index {idx} instead.")
+
+
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """An immutable mission plan.
+
+    - ``hover_points``: ``(M, 3)`` in m, in visiting order;
+    - ``charging_power_w``: ``(M,)`` UAV charging power at each hover point, W;
+    - ``device_power_w``: ``(N,)`` transmit power of every device, W (ignored for uncovered devices);
+    - ``waypoints``: ``(M, K, 3)`` in m; segment j flies from hover j through its K waypoints to hover j+1, the
+      last one back to the first.  ``K = 0`` is the straight-line tour.
+
+    Objectives, per-hover-point times and the constraint report are derived on demand.  Stages return new plans
+    (``plan.replace(...)``).
+    """
+
+    scenario: Scenario
+    hover_points: np.ndarray
+    charging_power_w: np.ndarray
+    device_power_w: np.ndarray
+    waypoints: np.ndarray | None = None
+    coverage_mode: str = "distinct"
+    provenance: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        s = object.__setattr__
+        sc = self.scenario
+        if not isinstance(sc, Scenario):
+            raise ValidationError("The 'scenario' field of Plan must be a Scenario.")
+        m, n = sc.n_hover_points, sc.n_devices
+        check_choice(self.coverage_mode, "coverage_mode", COVERAGE_MODES, owner="Plan")
+        q = check_array(self.hover_points, "hover_points", owner="Plan", shape=(m, 3))
+        w = np.zeros((m, 0, 3)) if self.waypoints is None else self.waypoints
+        w = check_array(w, "waypoints", owner="Plan", shape=(m, None, 3))
+        pc = check_array(self.charging_power_w, "charging_power_w", owner="Plan", shape=(m,))
+        pt = check_array(self.device_power_w, "device_power_w", owner="Plan", shape=(n,))
+        zlo, zhi = sc.hover_altitude_m
+        _bounded(q[:, 0], "hover_points[:, 0] (x)", *sc.area_x_m)
+        _bounded(q[:, 1], "hover_points[:, 1] (y)", *sc.area_y_m)
+        _bounded(q[:, 2], "hover_points[:, 2] (z)", zlo, zhi)
+        if w.size:
+            _bounded(w[..., 0], "waypoints[..., 0] (x)", *sc.area_x_m)
+            _bounded(w[..., 1], "waypoints[..., 1] (y)", *sc.area_y_m)
+            _bounded(w[..., 2], "waypoints[..., 2] (z)", *sc.waypoint_altitude_m)
+        _bounded(pc, "charging_power_w", *sc.power.charging_w)
+        _bounded(pt, "device_power_w", *sc.power.device_w)
+        if not isinstance(self.provenance, dict):
+            raise ValidationError("The 'provenance' field of Plan must be an object.")
+        try:
+            prov = json.loads(json.dumps(self.provenance, allow_nan=False))
+        except (TypeError, ValueError) as exc:
+            raise ValidationError(f"The 'provenance' field of Plan must be plain JSON data: {exc}.") from None
+        s(self, "hover_points", q)
+        s(self, "waypoints", w)
+        s(self, "charging_power_w", pc)
+        s(self, "device_power_w", pt)
+        s(self, "provenance", prov)
+
+    # ------------------------------------------------------------------ derived
+    @property
+    def n_waypoints(self) -> int:
+        """K, waypoints per segment."""
+        return int(self.waypoints.shape[1])
+
+    @cached_property
+    def evaluation(self) -> HoverEvaluation:
+        """Per-hover-point times and counts of this plan (population axis of length 1)."""
+        return evaluate_hover(self.scenario, self.hover_points, self.charging_power_w, self.device_power_w,
+                              coverage_mode=self.coverage_mode, return_pairs=True)
+
+    @cached_property
+    def objectives(self) -> Objectives:
+        ev = self.evaluation
+        return Objectives(f1=float(ev.f1[0]), f2=float(ev.f2[0]),
+                          f3=float(tour_length_m(self.hover_points, self.waypoints)))
+
+    def energy(self) -> dict:
+        """Flight and hover energy in J (Eq. 11 at the scenario's cruise speed)."""
+        return route_energy_j(self.objectives.f3, float(self.evaluation.hover_time_s.sum()), self.scenario.uav)
+
+    def served_by(self) -> np.ndarray:
+        """(N,) index of the hover point serving each device, -1 if none (distinct mode: at most one)."""
+        p = self.evaluation.pairs
+        out = np.full(self.scenario.n_devices, -1)
+        out[p.device[p.served][::-1]] = p.row[p.served][::-1]
+        return out
+
+    def segment_clearance_m(self, spacing_m: float = DEFAULT_SAMPLE_SPACING_M) -> np.ndarray:
+        """Least height above terrain of each flown piece, ``(M * (K + 1),)`` in tour order."""
+        a, b = flown_segments(self.hover_points, self.waypoints)
+        return segment_clearance_m(self.scenario.terrain, a, b, spacing_m)
+
+    def constraint_report(self, spacing_m: float = DEFAULT_SAMPLE_SPACING_M) -> dict:
+        from ._constraints import constraint_report
+        return constraint_report(self, spacing_m=spacing_m)
+
+    def replace(self, **changes) -> Plan:
+        """A new plan with some fields changed (validated again, objectives recomputed)."""
+        return dataclasses.replace(self, **changes)
+
+    # ------------------------------------------------------------------ JSON
+    def to_dict(self) -> dict:
+        return {
+            "format": PLAN_FORMAT, "version": PLAN_VERSION, "scenario": self.scenario.to_dict(),
+            "coverage_mode": self.coverage_mode, "hover_points": self.hover_points.tolist(),
+            "charging_power_w": self.charging_power_w.tolist(), "device_power_w": self.device_power_w.tolist(),
+            "waypoints": self.waypoints.tolist(), "objectives": self.objectives.to_dict(),
+            "provenance": self.provenance,
+        }
+
+    @classmethod
+    def from_dict(cls, data) -> Plan:
+        """Parse and validate a plan JSON object.  Stored objectives are checked to be numbers; the plan's
+        objectives are always recomputed from its geometry and powers."""
+        if not isinstance(data, dict):
+            raise ValidationError(f"A plan must be a JSON object. Got {type(data).__name__} instead.")
+        if data.get("format") != PLAN_FORMAT:
+            raise ValidationError(f"The 'format' field of Plan must be {PLAN_FORMAT!r}. Got {data.get('format')!r} "
+                                  "instead.")
+        if data.get("version") != PLAN_VERSION:
+            raise ValidationError(f"The 'version' field of Plan must be {PLAN_VERSION}. "
+                                  f"Got {data.get('version')!r} instead.")
+        for key in ("scenario", "hover_points", "charging_power_w", "device_power_w"):
+            if key not in data:
+                raise ValidationError(f"The '{key}' field of Plan is missing.")
+        objectives = data.get("objectives", {})
+        if not isinstance(objectives, dict):
+            raise ValidationError("The 'objectives' field of Plan must be an object.")
+        for k, v in objectives.items():
+            check_real(v, f"objectives.{k}", owner="Plan")
+        return cls(scenario=Scenario.from_dict(data["scenario"]), hover_points=data["hover_points"],
+                   charging_power_w=data["charging_power_w"], device_power_w=data["device_power_w"],
+                   waypoints=data.get("waypoints"), coverage_mode=data.get("coverage_mode", "distinct"),
+                   provenance=data.get("provenance", {}))
+
+    def save(self, path):
+        """Write the plan as JSON (temporary file, then rename)."""
+        return write_json_atomic(path, self.to_dict())
+
+    @classmethod
+    def load(cls, path) -> Plan:
+        return cls.from_dict(read_json(path))
+
+    def __eq__(self, other):
+        if not isinstance(other, Plan):
+            return NotImplemented
+        return self.to_dict() == other.to_dict()
+
+    __hash__ = None

@@ -1,0 +1,132 @@
+"""One place for input validation, so every message has the same shape.
+
+Messages read like scikit-learn's: ``The 'coverage_radius_m' field of Scenario must be a finite number > 0.
+Got -1 instead.``
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+
+import numpy as np
+
+from ._errors import ValidationError
+
+__all__ = [
+    "check_real",
+    "check_int",
+    "check_choice",
+    "check_array",
+    "check_interval",
+    "check_bool",
+]
+
+
+def _range_text(lo, hi, lo_open, hi_open):
+    parts = []
+    if lo is not None:
+        parts.append(f"{'>' if lo_open else '>='} {lo:g}")
+    if hi is not None:
+        parts.append(f"{'<' if hi_open else '<='} {hi:g}")
+    return " and ".join(parts)
+
+
+def _where(name: str, owner: str | None) -> str:
+    return f"The '{name}' field of {owner}" if owner else f"The '{name}' parameter"
+
+
+def check_real(value, name: str, *, owner: str | None = None, lo=None, hi=None,
+               lo_open: bool = False, hi_open: bool = False) -> float:
+    """Return ``value`` as a finite float in the given range, or raise ``ValidationError``."""
+    rng = _range_text(lo, hi, lo_open, hi_open)
+    want = "a finite number" + (f" {rng}" if rng else "")
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ValidationError(f"{_where(name, owner)} must be {want}. Got {value!r} instead.")
+    v = float(value)
+    bad = not math.isfinite(v)
+    if not bad and lo is not None:
+        bad = v <= lo if lo_open else v < lo
+    if not bad and hi is not None:
+        bad = v >= hi if hi_open else v > hi
+    if bad:
+        raise ValidationError(f"{_where(name, owner)} must be {want}. Got {value!r} instead.")
+    return v
+
+
+def check_int(value, name: str, *, owner: str | None = None, lo=None, hi=None) -> int:
+    """Return ``value`` as an int in ``[lo, hi]``, or raise ``ValidationError``."""
+    rng = _range_text(lo, hi, False, False)
+    want = "an int" + (f" {rng}" if rng else "")
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ValidationError(f"{_where(name, owner)} must be {want}. Got {value!r} instead.")
+    v = int(value)
+    if (lo is not None and v < lo) or (hi is not None and v > hi):
+        raise ValidationError(f"{_where(name, owner)} must be {want}. Got {value!r} instead.")
+    return v
+
+
+def check_bool(value, name: str, *, owner: str | None = None) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValidationError(f"{_where(name, owner)} must be a bool. Got {value!r} instead.")
+    return bool(value)
+
+
+def check_choice(value, name: str, choices, *, owner: str | None = None):
+    """Return ``value`` if it is one of ``choices``, or raise ``ValidationError`` listing them."""
+    if value not in tuple(choices):
+        listed = ", ".join(repr(c) for c in choices)
+        raise ValidationError(f"{_where(name, owner)} must be one of {listed}. Got {value!r} instead.")
+    return value
+
+
+def check_interval(value, name: str, *, owner: str | None = None, lo=None, hi=None,
+                   lo_open: bool = False) -> tuple[float, float]:
+    """Return a ``(low, high)`` pair with ``low <= high`` and both in range."""
+    try:
+        a, b = value
+    except (TypeError, ValueError):
+        raise ValidationError(f"{_where(name, owner)} must be a pair [low, high]. Got {value!r} instead.") from None
+    a = check_real(a, f"{name}[0]", owner=owner, lo=lo, hi=hi, lo_open=lo_open)
+    b = check_real(b, f"{name}[1]", owner=owner, lo=lo, hi=hi, lo_open=lo_open)
+    if a > b:
+        raise ValidationError(f"{_where(name, owner)} must be a pair [low, high] with low <= high. "
+                              f"Got {value!r} instead.")
+    return a, b
+
+
+def check_array(value, name: str, *, owner: str | None = None, shape: tuple = (), lo=None, hi=None,
+                dtype=float) -> np.ndarray:
+    """Return ``value`` as a read-only float array of the given shape (``None`` = any length) with finite
+    entries in ``[lo, hi]``; the message names the first offending entry."""
+    try:
+        arr = np.array(value, dtype=dtype)
+    except (TypeError, ValueError):
+        raise ValidationError(f"{_where(name, owner)} must be a numeric array of shape "
+                              f"{_shape_text(shape)}. Got a value that is not numeric.") from None
+    if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
+        # an empty nested list such as [[], []] comes out as shape (2, 0): accept it for (None, 0, 3)
+        if not (arr.size == 0 and arr.ndim < len(shape) and _empty_ok(arr.shape, shape)):
+            raise ValidationError(f"{_where(name, owner)} must have shape {_shape_text(shape)}. "
+                                  f"Got shape {arr.shape} instead.")
+        arr = arr.reshape(tuple(arr.shape[i] if i < arr.ndim else (s or 0) for i, s in enumerate(shape)))
+    bad = ~np.isfinite(arr)
+    if lo is not None:
+        bad |= arr < lo
+    if hi is not None:
+        bad |= arr > hi
+    if bad.any():
+        idx = tuple(int(i) for i in np.argwhere(bad)[0])
+        rng = _range_text(lo, hi, False, False)
+        raise ValidationError(f"{_where(name, owner)} must hold finite numbers" + (f" {rng}" if rng else "")
+                              + f". Got {arr[idx]!r} at index {list(idx)} instead.")
+    arr.setflags(write=False)
+    return arr
+
+
+def _empty_ok(got, want):
+    return all(w is None or w == g for g, w in zip(got, want))
+
+
+def _shape_text(shape):
+    return "(" + ", ".join("any" if s is None else str(s) for s in shape) + ")"

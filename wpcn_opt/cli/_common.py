@@ -1,0 +1,63 @@
+"""Shared pieces of the CLI: loading inputs, writing outputs, printing tables, progress bars."""
+
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+
+from .._errors import ValidationError
+from .._jsonio import dumps, read_json, write_json_atomic
+from .._plan import Plan
+from .._scenario import Scenario
+
+__all__ = ["load_scenario", "load_plan", "emit_json", "show_progress", "format_table", "add_output"]
+
+_BUILTIN = re.compile(r"^paper-([1-6])$")
+
+
+def load_scenario(spec: str, seed: int | None = None) -> Scenario:
+    """A scenario file, or a built-in name ``paper-1`` .. ``paper-6`` (then ``seed`` draws the devices)."""
+    m = _BUILTIN.match(spec)
+    if m and not Path(spec).exists():
+        return Scenario.paper(int(m.group(1)), seed=0 if seed is None else seed)
+    data = read_json(spec)
+    if isinstance(data, dict) and data.get("format") == "wpcn-plan":
+        raise ValidationError(f"'{spec}' is a plan file; this command takes a scenario (wpcn-scenario) file or a "
+                              "built-in name paper-1 .. paper-6.")
+    return Scenario.from_dict(data)
+
+
+def load_plan(path: str) -> Plan:
+    return Plan.from_dict(read_json(path))
+
+
+def add_output(parser, required: bool = False, help_text: str = "output file (JSON)"):
+    parser.add_argument("-o", "--output", metavar="FILE", required=required, help=help_text)
+
+
+def emit_json(obj, output: str | None) -> None:
+    """Write ``obj`` to ``output`` atomically, or print it when no output was asked for."""
+    if output:
+        write_json_atomic(output, obj)
+    else:
+        sys.stdout.write(dumps(obj) + "\n")
+
+
+def show_progress(quiet: bool = False) -> bool:
+    """Progress bars only on a terminal, and never with --quiet."""
+    return not quiet and sys.stderr.isatty()
+
+
+def format_table(header, rows) -> str:
+    cells = [[str(h) for h in header]] + [[_fmt(c) for c in r] for r in rows]
+    widths = [max(len(r[i]) for r in cells) for i in range(len(header))]
+    lines = ["  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in cells]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def _fmt(c):
+    if isinstance(c, float):
+        return f"{c:.6g}" if abs(c) < 1e6 else f"{c:.4e}"
+    return str(c)

@@ -1,0 +1,99 @@
+"""Core commands: ``scenario``, ``evaluate``, ``place``."""
+
+from __future__ import annotations
+
+from .._evaluate import COVERAGE_MODES
+from .._plan import DEFAULT_SAMPLE_SPACING_M
+from .._validation import check_real
+from ._common import add_output, emit_json, format_table, load_plan, load_scenario
+
+
+def register(sub) -> None:
+    p = sub.add_parser("scenario", help="write a built-in paper scenario as JSON",
+                       description="Write scenario paper-K (K = 1..6) of Pan et al. 2023 with devices drawn on free "
+                                   "ground from --seed.")
+    p.add_argument("name", help="paper-1 .. paper-6")
+    p.add_argument("--seed", type=int, default=0, help="seed of the device positions (default 0)")
+    add_output(p, help_text="output file (default: print to stdout)")
+    p.set_defaults(handler=_scenario)
+
+    p = sub.add_parser("evaluate", help="objectives, per-hover-point times and constraint report of a plan",
+                       description="Evaluate a plan: f1, f2, f3, the times at each hover point and the constraint "
+                                   "report (C1-C11 and dense clearance), as JSON or a table.")
+    p.add_argument("plan", help="plan file (wpcn-plan JSON)")
+    p.add_argument("--mode", choices=COVERAGE_MODES, help="coverage mode (default: the plan's own)")
+    p.add_argument("--table", action="store_true", help="print readable tables instead of JSON")
+    p.add_argument("--spacing", type=float, default=DEFAULT_SAMPLE_SPACING_M,
+                   help=f"clearance sampling spacing in m (default {DEFAULT_SAMPLE_SPACING_M})")
+    add_output(p, help_text="also write the JSON report to FILE")
+    p.set_defaults(handler=_evaluate)
+
+    p = sub.add_parser("place", help="a search-free baseline placement (kmeans, us, rs) as a plan",
+                       description="Place hover points with a baseline of the paper at maximum powers: K-means "
+                                   "centres, a uniform grid (us) or random 3D points (rs).")
+    p.add_argument("scenario", help="scenario file or built-in name paper-1 .. paper-6")
+    p.add_argument("--method", choices=("kmeans", "us", "rs"), default="kmeans")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--mode", choices=COVERAGE_MODES, default="distinct", help="coverage mode (default distinct)")
+    add_output(p, required=True, help_text="output plan file")
+    p.set_defaults(handler=_place)
+
+
+def _scenario(args) -> int:
+    sc = load_scenario(args.name, seed=args.seed) if args.name.startswith("paper-") else None
+    if sc is None:
+        from .._errors import ValidationError
+        raise ValidationError(f"Unknown scenario name {args.name!r}; built-in names are paper-1 .. paper-6.")
+    emit_json(sc.to_dict(), args.output)
+    return 0
+
+
+def evaluation_report(plan, spacing_m: float) -> dict:
+    ev = plan.evaluation
+    per_hover = [{"index": j, "x_m": float(q[0]), "y_m": float(q[1]), "z_m": float(q[2]),
+                  "charging_power_w": float(plan.charging_power_w[j]),
+                  "charging_time_s": float(ev.charging_time_s[0, j]), "data_time_s": float(ev.data_time_s[0, j]),
+                  "hover_time_s": float(ev.hover_time_s[0, j]),
+                  "time_difference_s": float(ev.time_difference_s[0, j]), "covered": int(ev.served_count[0, j])}
+                 for j, q in enumerate(plan.hover_points)]
+    return {"coverage_mode": plan.coverage_mode, "objectives": plan.objectives.to_dict(),
+            "n_empty_hover_points": int(ev.n_empty[0]), "energy_j": plan.energy(), "hover_points": per_hover,
+            "constraints": plan.constraint_report(spacing_m=spacing_m)}
+
+
+def _evaluate(args) -> int:
+    spacing = check_real(args.spacing, "--spacing", lo=0.0, lo_open=True, hi=100.0)
+    plan = load_plan(args.plan)
+    if args.mode and args.mode != plan.coverage_mode:
+        plan = plan.replace(coverage_mode=args.mode)
+    rep = evaluation_report(plan, spacing)
+    if args.output:
+        emit_json(rep, args.output)
+    if not args.table:
+        if not args.output:
+            emit_json(rep, None)
+        return 0
+    o = rep["objectives"]
+    print(f"coverage mode {rep['coverage_mode']}:  f1 = {o['f1']:g} devices   f2 = {o['f2']:.6g} s   "
+          f"f3 = {o['f3']:.6g} m   empty hover points = {rep['n_empty_hover_points']}")
+    print(format_table(["j", "x_m", "y_m", "z_m", "Pc_w", "Tc_s", "Tdc_s", "Th_s", "Td_s", "covered"],
+                       [[h["index"], h["x_m"], h["y_m"], h["z_m"], h["charging_power_w"], h["charging_time_s"],
+                         h["data_time_s"], h["hover_time_s"], h["time_difference_s"], h["covered"]]
+                        for h in rep["hover_points"]]))
+    print()
+    cons = rep["constraints"]
+    print(format_table(["constraint", "ok", "violations", "worst", "meaning"],
+                       [[k, "yes" if v["satisfied"] else "NO", v["count"], v["worst"], v["text"]]
+                        for k, v in cons.items() if isinstance(v, dict)]))
+    print(f"min clearance {cons['clearance']['min_clearance_m']:.4g} m; feasible: {cons['feasible']}")
+    return 0
+
+
+def _place(args) -> int:
+    from heuristics.upaop import place
+    sc = load_scenario(args.scenario, seed=args.seed)
+    plan = place(sc, args.method, seed=args.seed, coverage_mode=args.mode)
+    plan.save(args.output)
+    o = plan.objectives
+    print(f"{args.method}: f1 = {o.f1:g}  f2 = {o.f2:.6g} s  f3 = {o.f3:.6g} m  -> {args.output}")
+    return 0
