@@ -5,8 +5,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from wpcn_opt import (Obstacle, Plan, Scenario, achievable_rate_bps, channel_gain, evaluate_hover,
-                      segment_clearance_m, tour_length_m)
+from wpcn_opt import (
+    Obstacle,
+    Plan,
+    Scenario,
+    achievable_rate_bps,
+    channel_gain,
+    evaluate_hover,
+    segment_clearance_m,
+    tour_length_m,
+)
 
 
 def loop_reference(sc, Q, Pc, Pt, mode):

@@ -5,8 +5,17 @@ import math
 import numpy as np
 import pytest
 
-from wpcn_opt import (Obstacle, Plan, RadioParams, Scenario, UAVParams, hover_power_w, minimum_power_speed,
-                      propulsion_power_w, route_energy_j)
+from wpcn_opt import (
+    Obstacle,
+    Plan,
+    RadioParams,
+    Scenario,
+    UAVParams,
+    hover_power_w,
+    minimum_power_speed,
+    propulsion_power_w,
+    route_energy_j,
+)
 
 # Two hover points, five devices, one hill far away.  Distances: hover 0 reaches devices 0, 1, 2 (11.2, 11.2,
 # 14.1 m), hover 1 reaches devices 1, 2, 3 (17.0, 12.8, 9.4 m); device 4 is out of range of both.  Devices 1
