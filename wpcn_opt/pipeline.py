@@ -1,0 +1,169 @@
+"""The whole planner as one library call (DESIGN.md 3):
+
+    Scenario --UPAOP--> front --select--> hover plan --order tour--> --UTTOP--> Plan --refine--> --verify-->
+
+``run_pipeline(scenario, PipelineConfig(...))`` returns a :class:`PipelineResult` with the final plan, the
+heuristic plan before refinement, each stage's result and timing.  This module (with the CLI) is the only part
+of ``wpcn_opt`` that imports ``heuristics`` and ``refine``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+
+from ._errors import ValidationError
+from ._evaluate import COVERAGE_MODES
+from ._plan import Plan
+from ._scenario import Scenario
+from ._validation import check_bool, check_choice, check_int
+
+__all__ = ["PipelineConfig", "PipelineResult", "run_pipeline"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class PipelineConfig:
+    """Algorithms and budgets of every stage.  Defaults are the paper's (population 50, 300 generations or
+    iterations, K = 10) with the toolkit's additions switched on (TSP ordering, refine, verify).
+
+    ``route_algorithm=None`` skips the route stage (straight-line tour, K = 0); ``refine=False`` skips refine.
+    """
+
+    hover_algorithm: str = "nsga2-kv"
+    hover_pop_size: int = 50
+    hover_generations: int = 300
+    selection: str = "cwms"
+    order: str = "tsp"
+    route_algorithm: str | None = "pso-ngdp"
+    n_waypoints: int = 10
+    route_pop_size: int = 50
+    route_iterations: int = 300
+    refine: bool = True
+    refine_hover: bool = False
+    verify: bool = True
+    coverage_bound: bool = True
+    coverage_mode: str = "distinct"
+    seed: int = 0
+
+    def __post_init__(self):
+        o = "PipelineConfig"
+        for name in ("hover_pop_size", "hover_generations", "route_pop_size", "route_iterations"):
+            check_int(getattr(self, name), name, owner=o, lo=1)
+        check_int(self.n_waypoints, "n_waypoints", owner=o, lo=0)
+        check_int(self.seed, "seed", owner=o, lo=0)
+        check_choice(self.selection, "selection", ("cwms", "tems"), owner=o)
+        check_choice(self.order, "order", ("as-is", "tsp"), owner=o)
+        check_choice(self.coverage_mode, "coverage_mode", COVERAGE_MODES, owner=o)
+        for name in ("refine", "refine_hover", "verify", "coverage_bound"):
+            check_bool(getattr(self, name), name, owner=o)
+        if not isinstance(self.hover_algorithm, str):
+            raise ValidationError(f"The 'hover_algorithm' field of {o} must be a string. "
+                                  f"Got {self.hover_algorithm!r} instead.")
+        if self.route_algorithm is not None and not isinstance(self.route_algorithm, str):
+            raise ValidationError(f"The 'route_algorithm' field of {o} must be a string or None. "
+                                  f"Got {self.route_algorithm!r} instead.")
+
+    def replace(self, **changes) -> PipelineConfig:
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> PipelineConfig:
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ValidationError(f"Unknown pipeline option(s) {unknown}; accepted: {sorted(names)}.")
+        return cls(**data)
+
+
+@dataclass(frozen=True)
+class PipelineResult:
+    plan: Plan                       #: the final plan (refined when refine ran)
+    heuristic_plan: Plan             #: the plan after the heuristic stages, before refine
+    config: PipelineConfig
+    stage_seconds: dict              #: seconds per stage
+    hover_result: object = None
+    route_result: object = None
+    refine_report: object = None
+    verify_result: object = None
+    coverage_bound: int | None = None
+    extras: dict = field(default_factory=dict)
+
+    @property
+    def verified(self) -> bool | None:
+        return None if self.verify_result is None else bool(self.verify_result.ok)
+
+    def summary(self) -> dict:
+        """The numbers of the end-of-run table: coverage (and % of the bound), f2, f3, energy, stage times."""
+        o = self.plan.objectives
+        e = self.plan.energy()
+        h = self.heuristic_plan.objectives
+        return {
+            "scenario": self.plan.scenario.name, "coverage_mode": self.plan.coverage_mode,
+            "covered_devices": o.f1, "coverage_bound": self.coverage_bound,
+            "coverage_of_bound": (o.f1 / self.coverage_bound) if self.coverage_bound else None,
+            "f2_s": o.f2, "f3_m": o.f3, "flight_energy_j": e["flight_j"], "hover_energy_j": e["hover_j"],
+            "heuristic": {"f1": h.f1, "f2_s": h.f2, "f3_m": h.f3},
+            "stage_seconds": dict(self.stage_seconds), "verified": self.verified,
+            "min_clearance_m": None if self.verify_result is None else self.verify_result.min_clearance_m,
+        }
+
+
+def run_pipeline(scenario: Scenario, config: PipelineConfig | None = None, *, progress: bool = False,
+                 **overrides) -> PipelineResult:
+    """Plan a mission end to end.  ``overrides`` replace fields of ``config`` (or of the defaults)."""
+    from heuristics.upaop import coverage_upper_bound, select, solve_hover
+    from heuristics.uttop import solve_route
+
+    if not isinstance(scenario, Scenario):
+        raise ValidationError("run_pipeline needs a Scenario (use Scenario.paper(k) or Scenario.from_dict).")
+    config = (config or PipelineConfig()).replace(**overrides) if overrides else (config or PipelineConfig())
+    seconds: dict = {}
+
+    t = time.perf_counter()
+    hover = solve_hover(scenario, config.hover_algorithm, pop_size=config.hover_pop_size,
+                        generations=config.hover_generations, seed=config.seed,
+                        coverage_mode=config.coverage_mode, progress=progress)
+    plan = select(hover, config.selection)
+    seconds["hover"] = time.perf_counter() - t
+
+    bound = None
+    if config.coverage_bound and config.coverage_mode == "distinct":
+        t = time.perf_counter()
+        bound = int(coverage_upper_bound(scenario).bound)
+        seconds["coverage_bound"] = time.perf_counter() - t
+
+    route = None
+    t = time.perf_counter()
+    if config.route_algorithm is not None and config.n_waypoints > 0:
+        route = solve_route(plan, K=config.n_waypoints, algorithm=config.route_algorithm,
+                            pop_size=config.route_pop_size, iterations=config.route_iterations, seed=config.seed,
+                            order=config.order, progress=progress)
+        plan = route.plan
+    elif config.order == "tsp":
+        from heuristics.uttop import order_tour
+        perm = order_tour(plan.hover_points, method="tsp")
+        plan = plan.replace(hover_points=plan.hover_points[perm], charging_power_w=plan.charging_power_w[perm])
+    seconds["route"] = time.perf_counter() - t
+    heuristic_plan = plan
+
+    report = None
+    if config.refine:
+        from refine import refine
+        t = time.perf_counter()
+        plan, report = refine(plan, powers=True, waypoints=plan.n_waypoints > 0, hover=config.refine_hover)
+        seconds["refine"] = time.perf_counter() - t
+
+    verdict = None
+    if config.verify:
+        from refine import verify
+        t = time.perf_counter()
+        verdict = verify(plan)
+        seconds["verify"] = time.perf_counter() - t
+
+    return PipelineResult(plan=plan, heuristic_plan=heuristic_plan, config=config, stage_seconds=seconds,
+                          hover_result=hover, route_result=route, refine_report=report, verify_result=verdict,
+                          coverage_bound=bound)
