@@ -18,6 +18,7 @@ __all__ = ["main", "COMMAND_MODULES"]
 #: modules that add subcommands, in the order they appear in ``--help``
 COMMAND_MODULES = (
     "wpcn_opt.cli._core",
+    "wpcn_opt.cli._mission",
 )
 
 

@@ -1,0 +1,170 @@
+"""Mission commands: ``plan`` (the whole pipeline), ``plot`` and ``export``."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from .._errors import ValidationError
+from .._evaluate import COVERAGE_MODES
+from .._jsonio import read_json, write_json_atomic
+from ._common import format_table, load_plan, load_scenario, show_progress
+
+
+def register(sub) -> None:
+    p = sub.add_parser("plan", help="plan a mission end to end (hover, order, route, refine, verify)",
+                       description="Run the whole pipeline on a scenario file or a built-in name (paper-1 .. "
+                                   "paper-6): hover stage, tour ordering, route stage, refine and verification, "
+                                   "then print a summary table.")
+    p.add_argument("scenario", help="scenario file or built-in name paper-1 .. paper-6")
+    p.add_argument("-o", "--output", metavar="FILE", required=True, help="output plan file (JSON)")
+    p.add_argument("--seed", type=int, default=0, help="seed of every stage (and of built-in device positions)")
+    p.add_argument("--mode", choices=COVERAGE_MODES, default="distinct", help="coverage mode (default distinct)")
+    p.add_argument("--hover-algorithm", default="nsga2-kv", help="hover-stage algorithm (default nsga2-kv)")
+    p.add_argument("--hover-pop", type=int, default=50, help="hover-stage population (default 50)")
+    p.add_argument("--hover-generations", type=int, default=300, help="hover-stage generations (default 300)")
+    p.add_argument("--selection", choices=("cwms", "tems"), default="cwms", help="decision strategy on the front")
+    p.add_argument("--order", choices=("as-is", "tsp"), default="tsp", help="tour ordering (default tsp)")
+    p.add_argument("--route-algorithm", default="pso-ngdp",
+                   help="route-stage algorithm (default pso-ngdp; 'none' flies straight lines)")
+    p.add_argument("-K", "--waypoints", type=int, default=10, help="waypoints per segment (default 10)")
+    p.add_argument("--route-pop", type=int, default=50, help="route-stage population (default 50)")
+    p.add_argument("--route-iterations", type=int, default=300, help="route-stage iterations (default 300)")
+    p.add_argument("--no-refine", action="store_true", help="skip the refinement stage")
+    p.add_argument("--refine-hover", action="store_true", help="also move hover points in refine (f1 kept)")
+    p.add_argument("--report", metavar="FILE", help="also write the summary as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress bars and no summary")
+    p.set_defaults(handler=_plan)
+
+    p = sub.add_parser("plot", help="draw a plan, fronts or convergence curves (PNG or SVG)",
+                       description="Pictures: coverage map, 3D trajectory and altitude profile of a plan; Pareto "
+                                   "fronts of front files; convergence curves from front files or plans.")
+    p.add_argument("inputs", nargs="+", help="a plan file (coverage, trajectory, profile) or front/plan files")
+    p.add_argument("--kind", required=True, choices=("coverage", "trajectory", "profile", "pareto", "convergence"))
+    p.add_argument("-o", "--output", metavar="FILE", required=True, help="picture file, .png or .svg")
+    p.set_defaults(handler=_plot)
+
+    p = sub.add_parser("export", help="export a plan as a QGroundControl plan, MAVLink WPL or GeoJSON file",
+                       description="Convert the plan's local east/north/up metres to WGS84 from a geodetic origin "
+                                   "and write a mission file.")
+    p.add_argument("plan", help="plan file")
+    p.add_argument("--format", required=True, choices=("qgc", "wpl", "geojson"))
+    p.add_argument("--origin", required=True, metavar="LAT,LON[,ALT]",
+                   help="geodetic position of the local origin (degrees, metres)")
+    p.add_argument("-o", "--output", metavar="FILE", required=True)
+    p.set_defaults(handler=_export)
+
+
+def _plan(args) -> int:
+    from ..pipeline import PipelineConfig, run_pipeline
+
+    route = None if args.route_algorithm.lower() == "none" else args.route_algorithm
+    config = PipelineConfig(hover_algorithm=args.hover_algorithm, hover_pop_size=args.hover_pop,
+                            hover_generations=args.hover_generations, selection=args.selection, order=args.order,
+                            route_algorithm=route, n_waypoints=args.waypoints, route_pop_size=args.route_pop,
+                            route_iterations=args.route_iterations, refine=not args.no_refine,
+                            refine_hover=args.refine_hover, coverage_mode=args.mode, seed=args.seed)
+    scenario = load_scenario(args.scenario, seed=args.seed)
+    for path in (args.output, args.report):
+        if path and not (Path(path).parent if str(Path(path).parent) else Path(".")).is_dir():
+            raise ValidationError(f"Cannot write '{path}': the folder '{Path(path).parent}' does not exist.")
+    result = run_pipeline(scenario, config, progress=show_progress(args.quiet))
+    result.plan.save(args.output)
+    summary = result.summary()
+    if args.report:
+        write_json_atomic(args.report, summary)
+    if not args.quiet:
+        print(format_summary(summary))
+    if result.verified is False:
+        print("wpcn-opt: error: the final plan failed verification", file=sys.stderr)
+        return 1
+    return 0
+
+
+def format_summary(s: dict) -> str:
+    cov = f"{s['covered_devices']:g}"
+    if s.get("coverage_bound"):
+        cov += f" ({100 * s['coverage_of_bound']:.1f}% of bound {s['coverage_bound']})"
+    h = s["heuristic"]
+    rows = [["covered devices (f1)", f"{h['f1']:g}", cov],
+            ["time objective f2 (s)", f"{h['f2_s']:.2f}", f"{s['f2_s']:.2f}"],
+            ["route length f3 (m)", f"{h['f3_m']:.2f}", f"{s['f3_m']:.2f}"],
+            ["flight energy (J)", "", f"{s['flight_energy_j']:.0f}"],
+            ["hover energy (J)", "", f"{s['hover_energy_j']:.0f}"]]
+    lines = [f"{s['scenario']} ({s['coverage_mode']} coverage)",
+             format_table(["", "heuristic", "final"], rows), ""]
+    lines.append("stage seconds: " + ", ".join(f"{k} {v:.2f}" for k, v in s["stage_seconds"].items()))
+    if s["verified"] is not None:
+        lines.append(f"verification: {'collision-free' if s['verified'] else 'COLLIDES'}"
+                     f" (least clearance {s['min_clearance_m']:.2f} m)")
+    return "\n".join(lines)
+
+
+def _plot(args) -> int:
+    from .. import plots
+
+    if args.kind in ("coverage", "trajectory", "profile"):
+        if len(args.inputs) != 1:
+            raise ValidationError(f"--kind {args.kind} draws one plan file. Got {len(args.inputs)} inputs.")
+        plan = load_plan(args.inputs[0])
+        fig = {"coverage": plots.plot_coverage_map, "trajectory": plots.plot_trajectory_3d,
+               "profile": plots.plot_altitude_profile}[args.kind](plan)
+    elif args.kind == "pareto":
+        fronts = {}
+        for path in args.inputs:
+            data = _front_file(path)
+            fronts[_label(data, path)] = [[-o["f1"], o["f2"]] for o in _front_objectives(data)]
+        fig = plots.plot_pareto_fronts(fronts)
+    else:
+        curves, ylabel = {}, "best value"
+        for path in args.inputs:
+            data = read_json(path)
+            curve, ylabel = _history(data, path)
+            curves[_label(data, path)] = curve
+        fig = plots.plot_convergence(curves, ylabel=ylabel)
+    plots.save_figure(fig, args.output)
+    return 0
+
+
+def _front_file(path):
+    data = read_json(path)
+    if not isinstance(data, dict) or data.get("format") != "wpcn-front":
+        raise ValidationError(f"'{path}' is not a front file (format 'wpcn-front').")
+    return data
+
+
+def _front_objectives(data):
+    from heuristics.upaop import HoverResult
+    res = HoverResult.from_dict(data)
+    return [{"f1": -float(f[0]), "f2": float(f[1])} for f in res.F]
+
+
+def _label(data, path):
+    if isinstance(data, dict):
+        alg = data.get("algorithm") or data.get("provenance", {}).get("route_algorithm") \
+            or data.get("provenance", {}).get("algorithm")
+        if alg:
+            return str(alg)
+    return Path(path).stem
+
+
+def _history(data, path):
+    """A convergence curve from a front file (best f1 per generation) or a plan (route best f3)."""
+    if isinstance(data, dict) and data.get("format") == "wpcn-front":
+        from heuristics.upaop import HoverResult
+        res = HoverResult.from_dict(data)
+        return res.best_f1_history(), "best covered devices (f1)"
+    if isinstance(data, dict) and data.get("format") == "wpcn-plan":
+        hist = data.get("provenance", {}).get("route_history_f3")
+        if hist:
+            return hist, "best route length f3 (m)"
+    raise ValidationError(f"'{path}' holds no convergence history (a front file, or a plan written by "
+                          "'wpcn-opt route' or 'wpcn-opt plan').")
+
+
+def _export(args) -> int:
+    from ..export import export_plan, parse_origin
+    origin = parse_origin(args.origin)
+    plan = load_plan(args.plan)
+    export_plan(plan, args.format, origin, args.output)
+    return 0

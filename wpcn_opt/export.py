@@ -1,0 +1,154 @@
+"""Mission export: QGroundControl ``.plan``, MAVLink ``QGC WPL 110`` and GeoJSON.
+
+The plan's local frame is east/north/up metres with the origin at a geodetic point ``(lat, lon, alt)``; local
+(x, y, z) are converted to latitude/longitude with pyproj through the exact topocentric (ENU) -> geocentric ->
+geodetic pipeline on WGS84.  Altitudes are written relative to home (the origin), MAV_FRAME_GLOBAL_RELATIVE_ALT
+(frame 3), which is what the plan's z means: height above the devices' ground level at the origin.
+
+The mission flies hover point 1, the waypoints of segment 1, hover point 2, ..., hover point M, the waypoints of
+segment M, and back to hover point 1.  Hover points hold for their hover time Th_j (param1 of NAV_WAYPOINT,
+rounded up to 0.1 s); waypoints do not hold.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._errors import ValidationError
+from ._evaluate import tour_nodes
+from ._jsonio import dumps, write_text_atomic
+from ._plan import Plan
+from ._validation import check_choice, check_real
+
+__all__ = ["EXPORT_FORMATS", "GeoOrigin", "parse_origin", "mission_items", "to_qgc_plan", "to_wpl", "to_geojson",
+           "export_plan"]
+
+EXPORT_FORMATS = ("qgc", "wpl", "geojson")
+MAV_CMD_NAV_WAYPOINT = 16
+MAV_FRAME_GLOBAL = 0
+MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
+#: QGC vehicle type: MAV_TYPE_QUADROTOR; firmware: MAV_AUTOPILOT_GENERIC (QGC accepts both stacks)
+QGC_VEHICLE_TYPE = 2
+QGC_FIRMWARE_TYPE = 0
+
+
+class GeoOrigin:
+    """A geodetic origin (latitude and longitude in degrees, WGS84 ellipsoidal altitude in m)."""
+
+    def __init__(self, lat_deg: float, lon_deg: float, alt_m: float = 0.0):
+        self.lat_deg = check_real(lat_deg, "lat", owner="origin", lo=-90.0, hi=90.0)
+        self.lon_deg = check_real(lon_deg, "lon", owner="origin", lo=-180.0, hi=180.0)
+        self.alt_m = check_real(alt_m, "alt", owner="origin", lo=-500.0, hi=9000.0)
+
+    def to_geodetic(self, enu_m: np.ndarray) -> np.ndarray:
+        """(n, 3) local east/north/up metres -> (n, 3) latitude deg, longitude deg, altitude above home m."""
+        try:
+            from pyproj import Transformer
+        except ImportError:  # pragma: no cover - depends on the installation
+            raise ImportError('Mission export needs pyproj: pip install "wpcn-opt[export]"') from None
+        t = Transformer.from_pipeline(
+            "+proj=pipeline +step +inv +proj=topocentric +ellps=WGS84 "
+            f"+lat_0={self.lat_deg!r} +lon_0={self.lon_deg!r} +h_0={self.alt_m!r} +step +inv +proj=cart +ellps=WGS84")
+        e = np.asarray(enu_m, dtype=float).reshape(-1, 3)
+        lon, lat, _ = t.transform(e[:, 0], e[:, 1], e[:, 2])
+        return np.column_stack([lat, lon, e[:, 2]])
+
+    def __repr__(self):
+        return f"GeoOrigin({self.lat_deg}, {self.lon_deg}, {self.alt_m})"
+
+
+def parse_origin(text: str) -> GeoOrigin:
+    """``"LAT,LON[,ALT]"`` -> GeoOrigin, with a clear error naming the part that is wrong."""
+    parts = [p.strip() for p in str(text).split(",")]
+    if len(parts) not in (2, 3):
+        raise ValidationError(f"The origin must be LAT,LON or LAT,LON,ALT in degrees and metres. Got {text!r}.")
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise ValidationError(f"The origin must be numbers LAT,LON[,ALT]. Got {text!r}.") from None
+    return GeoOrigin(*values)
+
+
+def mission_items(plan: Plan, origin: GeoOrigin) -> list[dict]:
+    """The mission as a list of items ``{"lat", "lon", "alt", "hold_s", "kind", "index"}`` in flight order,
+    closing back at the first hover point."""
+    nodes = tour_nodes(plan.hover_points, plan.waypoints)
+    nodes = np.vstack([nodes, nodes[:1]])
+    geo = origin.to_geodetic(nodes)
+    k = plan.n_waypoints + 1
+    th = plan.evaluation.hover_time_s[0]
+    items = []
+    for i, (lat, lon, alt) in enumerate(geo):
+        is_hover = i % k == 0
+        j = (i // k) % plan.scenario.n_hover_points
+        last = i == len(geo) - 1
+        hold = math.ceil(float(th[j]) * 10) / 10 if is_hover and not last else 0.0
+        items.append({"lat": float(lat), "lon": float(lon), "alt": float(alt), "hold_s": hold,
+                      "kind": "hover" if is_hover else "waypoint", "index": int(j)})
+    return items
+
+
+def to_qgc_plan(plan: Plan, origin: GeoOrigin) -> dict:
+    """A QGroundControl plan file (``fileType: Plan``, mission version 2) of NAV_WAYPOINT simple items."""
+    items = []
+    for n, it in enumerate(mission_items(plan, origin), start=1):
+        items.append({
+            "AMSLAltAboveTerrain": None, "Altitude": it["alt"], "AltitudeMode": 1, "autoContinue": True,
+            "command": MAV_CMD_NAV_WAYPOINT, "doJumpId": n, "frame": MAV_FRAME_GLOBAL_RELATIVE_ALT,
+            "params": [it["hold_s"], 0, 0, None, it["lat"], it["lon"], it["alt"]], "type": "SimpleItem",
+        })
+    speed = float(plan.scenario.uav.speed_mps)
+    return {
+        "fileType": "Plan", "version": 1, "groundStation": "QGroundControl",
+        "mission": {"version": 2, "firmwareType": QGC_FIRMWARE_TYPE, "vehicleType": QGC_VEHICLE_TYPE,
+                    "cruiseSpeed": speed, "hoverSpeed": speed, "items": items,
+                    "plannedHomePosition": [origin.lat_deg, origin.lon_deg, origin.alt_m]},
+        "geoFence": {"circles": [], "polygons": [], "version": 2},
+        "rallyPoints": {"points": [], "version": 2},
+    }
+
+
+def to_wpl(plan: Plan, origin: GeoOrigin) -> str:
+    """A MAVLink ``QGC WPL 110`` waypoint file: line 0 is home (absolute altitude), then the mission."""
+    rows = ["QGC WPL 110",
+            "\t".join(["0", "1", str(MAV_FRAME_GLOBAL), str(MAV_CMD_NAV_WAYPOINT), "0", "0", "0", "0",
+                       f"{origin.lat_deg:.8f}", f"{origin.lon_deg:.8f}", f"{origin.alt_m:.3f}", "1"])]
+    for n, it in enumerate(mission_items(plan, origin), start=1):
+        rows.append("\t".join([str(n), "0", str(MAV_FRAME_GLOBAL_RELATIVE_ALT), str(MAV_CMD_NAV_WAYPOINT),
+                               f"{it['hold_s']:.1f}", "0", "0", "0", f"{it['lat']:.8f}", f"{it['lon']:.8f}",
+                               f"{it['alt']:.3f}", "1"]))
+    return "\n".join(rows) + "\n"
+
+
+def to_geojson(plan: Plan, origin: GeoOrigin) -> dict:
+    """GeoJSON FeatureCollection: the route as a LineString (lon, lat, alt) and each hover point as a Point
+    with its hover time, powers and covered count."""
+    items = mission_items(plan, origin)
+    ev = plan.evaluation
+    features = [{"type": "Feature", "geometry": {"type": "LineString",
+                                                 "coordinates": [[i["lon"], i["lat"], i["alt"]] for i in items]},
+                 "properties": {"kind": "route", "length_m": plan.objectives.f3}}]
+    geo = origin.to_geodetic(plan.hover_points)
+    for j, (lat, lon, alt) in enumerate(geo):
+        features.append({"type": "Feature", "geometry": {"type": "Point", "coordinates": [lon, lat, alt]},
+                         "properties": {"kind": "hover", "order": j + 1,
+                                        "hover_time_s": float(ev.hover_time_s[0, j]),
+                                        "charging_time_s": float(ev.charging_time_s[0, j]),
+                                        "data_time_s": float(ev.data_time_s[0, j]),
+                                        "charging_power_w": float(plan.charging_power_w[j]),
+                                        "covered": int(ev.served_count[0, j])}})
+    return {"type": "FeatureCollection", "features": features}
+
+
+def export_plan(plan: Plan, fmt: str, origin: GeoOrigin, path) -> None:
+    """Write ``plan`` as ``fmt`` (qgc, wpl, geojson) to ``path`` atomically."""
+    check_choice(fmt, "format", EXPORT_FORMATS)
+    if fmt == "qgc":
+        text = dumps(to_qgc_plan(plan, origin), indent=2) + "\n"
+    elif fmt == "wpl":
+        text = to_wpl(plan, origin)
+    else:
+        text = dumps(to_geojson(plan, origin), indent=1) + "\n"
+    write_text_atomic(path, text)
