@@ -93,9 +93,10 @@ def evaluate_hover(scenario, hover_points, charging_power_w, device_power_w, *, 
     dx = s[dev, 0] - qxy[row, 0]
     dy = s[dev, 1] - qxy[row, 1]
     zr = z[row]
-    d = np.sqrt(dx * dx + dy * dy + zr * zr)
-    inside = d <= dmax
-    row, dev, d, zr = row[inside], dev[inside], d[inside], zr[inside]
+    d2 = dx * dx + dy * dy + zr * zr
+    inside = d2 <= dmax * dmax
+    row, dev, zr = row[inside], dev[inside], zr[inside]
+    d = np.sqrt(d2[inside])
 
     gain = channel_gain(zr, d, radio)
     pop = row // m
@@ -105,15 +106,14 @@ def evaluate_hover(scenario, hover_points, charging_power_w, device_power_w, *, 
     if coverage_mode == "paper":
         served = covered
     else:
-        served = np.zeros_like(covered)
-        idx = np.flatnonzero(covered)
-        if idx.size:
-            key = pop[idx] * n + dev[idx]
-            order = idx[np.lexsort((row[idx], -gain[idx], key))]
-            sorted_key = pop[order] * n + dev[order]
-            first = np.ones(order.size, dtype=bool)
-            first[1:] = sorted_key[1:] != sorted_key[:-1]
-            served[order[first]] = True
+        # best gain per (individual, device), then the lowest hover index among equal gains
+        key = pop * n + dev
+        best = np.full(n_pop * n, -np.inf)
+        np.maximum.at(best, key[covered], gain[covered])
+        top = covered & (gain == best[key])
+        first = np.full(n_pop * n, n_pop * m)
+        np.minimum.at(first, key[top], row[top])
+        served = top & (row == first[key])
 
     n_rows = n_pop * m
     sr = row[served]
