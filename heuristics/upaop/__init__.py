@@ -1,6 +1,31 @@
-"""UPAOP, the hover stage: hover points and powers minimising (-f1, f2)."""
+"""UPAOP, the hover stage: hover points and powers minimising (-f1, f2).
 
+``solve_hover(scenario, algorithm)`` runs one of ``ALGORITHMS`` (NSGA-II-KV and every comparison algorithm of
+the paper, plus ``nsga2-kv+seed``) and returns a ``HoverResult`` front; ``select(front, "cwms"|"tems")`` picks a
+plan; ``coverage_upper_bound(scenario)`` bounds the distinct coverage any plan can reach (an integer program).
+"""
+
+from ._archive import Archive
+from ._base import HoverAlgorithm
+from ._baselines import KMeansPlacement, RandomPlacement, UniformPlacement
+from ._cover import CandidateGrid, CoverageBound, candidate_grid, coverage_upper_bound, greedy_cover
+from ._encoding import HoverEncoding
+from ._front import FRONT_FORMAT, FRONT_VERSION, HV_REF_F2_PER_HOVER_S, History, HoverResult, hypervolume, non_dominated
+from ._init import greedy_population, kmeans_population, random_population
+from ._moda import MODA
+from ._mssa import MSSA
+from ._nsga2 import NSGA2, NSGA2KV, NSGA2KVSeed
 from ._placements import PLACEMENTS, grid_layout, kmeans_centres, place, place_kmeans, place_random, place_uniform
+from ._select import DEFAULT_TEMS_COVERAGE_FRACTION, STRATEGIES, select
+from ._solve import ALGORITHMS, PLACEMENT_ALGORITHMS, SEARCH_ALGORITHMS, make_algorithm, solve_hover
+from ._spea2 import SPEA2
 
 __all__ = ["PLACEMENTS", "grid_layout", "kmeans_centres", "place", "place_kmeans", "place_random",
-           "place_uniform"]
+           "place_uniform",
+           "solve_hover", "make_algorithm", "ALGORITHMS", "SEARCH_ALGORITHMS", "PLACEMENT_ALGORITHMS",
+           "HoverAlgorithm", "NSGA2", "NSGA2KV", "NSGA2KVSeed", "SPEA2", "MODA", "MSSA", "KMeansPlacement",
+           "UniformPlacement", "RandomPlacement", "HoverEncoding", "HoverResult", "History", "Archive",
+           "non_dominated", "hypervolume", "HV_REF_F2_PER_HOVER_S", "FRONT_FORMAT", "FRONT_VERSION",
+           "select", "STRATEGIES", "DEFAULT_TEMS_COVERAGE_FRACTION",
+           "coverage_upper_bound", "CoverageBound", "candidate_grid", "CandidateGrid", "greedy_cover",
+           "random_population", "kmeans_population", "greedy_population"]

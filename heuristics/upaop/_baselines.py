@@ -1,0 +1,49 @@
+"""The search-free placements K-means, US and RS (``_placements.py``, DESIGN.md 4) as hover-stage algorithms with a
+one-plan front, so that every algorithm of the paper sits behind ``solve_hover``.  ``pop_size`` and
+``generations`` are validated and recorded but not used."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._base import HoverAlgorithm, Run
+from ._placements import PLACEMENTS
+
+__all__ = ["Placement", "KMeansPlacement", "UniformPlacement", "RandomPlacement"]
+
+
+class Placement(HoverAlgorithm):
+    method = "?"
+
+    def _n_ticks(self) -> int:
+        return 1
+
+    def _run(self, run: Run):
+        enc = run.encoding
+        # the placement gets the caller's seed, so solve_hover(sc, "kmeans", seed=s) == place(sc, "kmeans", seed=s)
+        plan = PLACEMENTS[self.method](enc.scenario, seed=run.user_seed, coverage_mode=enc.coverage_mode)
+        X = enc.encode_plan(plan)[None]
+        F, _ = run.evaluate(X)
+        # RS has no obstacle check (as in the paper): its C4 state is reported by Plan.constraint_report, and the
+        # plan is returned as placed
+        CV = np.zeros(1)
+        run.tick(0, F, CV)
+        return X, F, CV
+
+
+class KMeansPlacement(Placement):
+    """K-means baseline: k-means++ centres at z = Zmin (lifted over hills), maximum powers."""
+
+    name = method = "kmeans"
+
+
+class UniformPlacement(Placement):
+    """US baseline: a regular grid of cell centres at z = Zmin (lifted over hills), maximum powers."""
+
+    name = method = "us"
+
+
+class RandomPlacement(Placement):
+    """RS baseline: x, y uniform over the area, z uniform in [Zmin, d_max], no obstacle check, maximum powers."""
+
+    name = method = "rs"

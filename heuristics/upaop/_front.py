@@ -1,0 +1,171 @@
+"""Pareto fronts of the hover stage: non-dominated filtering, the normalised hypervolume with its fixed reference
+point, the bounded per-generation history, and ``HoverResult`` with its JSON format ``wpcn-front`` v1."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from wpcn_opt import Plan, Scenario, ValidationError, read_json, write_json_atomic
+from wpcn_opt._validation import check_int
+
+__all__ = ["non_dominated", "hypervolume", "HV_REF_F2_PER_HOVER_S", "History", "HoverResult", "FRONT_FORMAT",
+           "FRONT_VERSION"]
+
+FRONT_FORMAT = "wpcn-front"
+FRONT_VERSION = 1
+#: hypervolume reference: f1 = 0 devices and f2 = M x 2000 s (2000 s = 2 Pe with the default Pe, above the
+#: largest f2 one hover point can reach with the paper's constants: 2 Tc at d_max and Pc_min is 1389 s)
+HV_REF_F2_PER_HOVER_S = 2000.0
+
+
+def non_dominated(F) -> np.ndarray:
+    """Indices of the non-dominated rows of ``F`` (minimisation), duplicates of an objective vector removed
+    (the first kept), ordered by the first objective (most coverage first for ``(-f1, f2)``)."""
+    F = np.asarray(F, dtype=float)
+    if len(F) == 0:
+        return np.zeros(0, dtype=int)
+    le = (F[:, None, :] <= F[None, :, :]).all(-1)
+    lt = (F[:, None, :] < F[None, :, :]).any(-1)
+    dominated = (le & lt).any(0)
+    idx = np.flatnonzero(~dominated)
+    _, first = np.unique(F[idx], axis=0, return_index=True)
+    idx = idx[np.sort(first)]
+    return idx[np.lexsort((F[idx, 1], F[idx, 0]))]
+
+
+def hypervolume(F, scenario: Scenario) -> float:
+    """Normalised hypervolume of ``F = (-f1, f2)`` rows: the area they dominate inside the box
+    ``[-N, 0] x [0, M * HV_REF_F2_PER_HOVER_S]``, divided by the box's area (so 0 <= HV <= 1 in distinct
+    mode).  Points outside the box are ignored.  Exact 2-D sweep."""
+    F = np.asarray(F, dtype=float).reshape(-1, 2)
+    n, m = scenario.n_devices, scenario.n_hover_points
+    ref = np.array([0.0, m * HV_REF_F2_PER_HOVER_S])
+    F = F[(F < ref).all(1)]
+    if len(F) == 0:
+        return 0.0
+    F = F[non_dominated(F)]  # sorted by -f1 ascending, f2 then strictly decreasing... increasing
+    x = F[:, 0]
+    y = F[:, 1]
+    # staircase: point k dominates [x_k, ref_x] x [y_k, ref_y]; sorted by x ascending, y descends along the front
+    order = np.argsort(x)
+    x, y = x[order], y[order]
+    nxt = np.append(x[1:], ref[0])
+    area = float(((nxt - x) * (ref[1] - y)).sum())
+    return area / (n * ref[1])
+
+
+class History:
+    """Per-generation summary (generation, evaluations, best f1, least f2, front size, hypervolume), bounded:
+    beyond ``max_points`` records every other one is dropped and the stride doubles."""
+
+    keys = ("generation", "n_evals", "best_f1", "best_f2", "front_size", "hypervolume")
+
+    def __init__(self, scenario: Scenario, max_points: int = 1000):
+        self.scenario = scenario
+        self.max_points = check_int(max_points, "max_points", owner="History", lo=2)
+        self.stride = 1
+        self.rows: list[tuple] = []
+
+    def record(self, generation: int, n_evals: int, F, CV=None) -> None:
+        if generation % self.stride:
+            return
+        F = np.asarray(F, dtype=float).reshape(-1, 2)
+        if CV is not None:
+            F = F[np.asarray(CV) <= 0]
+        if len(F):
+            nd = F[non_dominated(F)]
+            row = (int(generation), int(n_evals), float(-nd[:, 0].min()), float(nd[:, 1].min()), int(len(nd)),
+                   hypervolume(nd, self.scenario))
+        else:
+            row = (int(generation), int(n_evals), 0.0, float("nan"), 0, 0.0)
+        self.rows.append(row)
+        if len(self.rows) > self.max_points:
+            self.stride *= 2
+            self.rows = [r for r in self.rows if r[0] % self.stride == 0]
+
+    def to_dict(self) -> dict:
+        cols = list(zip(*self.rows)) if self.rows else [[] for _ in self.keys]
+        out = {k: list(c) for k, c in zip(self.keys, cols)}
+        out["best_f2"] = [None if v != v else v for v in out["best_f2"]]
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class HoverResult:
+    """A hover-stage result: the non-dominated front (plans without waypoints, most coverage first), their
+    objectives ``F = (-f1, f2)``, the per-generation history, and what produced it."""
+
+    plans: list
+    F: np.ndarray
+    history: dict
+    algorithm: str
+    seed: int
+    seconds: float
+    coverage_mode: str = "distinct"
+    pop_size: int | None = None
+    generations: int | None = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def scenario(self) -> Scenario:
+        return self.plans[0].scenario
+
+    @property
+    def hypervolume(self) -> float:
+        return hypervolume(self.F, self.scenario)
+
+    def to_dict(self) -> dict:
+        return {
+            "format": FRONT_FORMAT, "version": FRONT_VERSION, "algorithm": self.algorithm, "seed": self.seed,
+            "coverage_mode": self.coverage_mode, "pop_size": self.pop_size, "generations": self.generations,
+            "seconds": self.seconds, "hypervolume": self.hypervolume, "scenario": self.scenario.to_dict(),
+            "solutions": [{"hover_points": p.hover_points.tolist(), "charging_power_w": p.charging_power_w.tolist(),
+                           "device_power_w": p.device_power_w.tolist(),
+                           "objectives": {"f1": p.objectives.f1, "f2": p.objectives.f2},
+                           "provenance": p.provenance} for p in self.plans],
+            "history": self.history, "extra": self.extra,
+        }
+
+    @classmethod
+    def from_dict(cls, data) -> HoverResult:
+        """Parse a ``wpcn-front`` object; every plan is validated and its objectives recomputed (``F`` comes from
+        the recomputation, not from the file)."""
+        if not isinstance(data, dict):
+            raise ValidationError(f"A front must be a JSON object. Got {type(data).__name__} instead.")
+        if data.get("format") != FRONT_FORMAT:
+            raise ValidationError(f"The 'format' field of HoverResult must be {FRONT_FORMAT!r}. "
+                                  f"Got {data.get('format')!r} instead.")
+        if data.get("version") != FRONT_VERSION:
+            raise ValidationError(f"The 'version' field of HoverResult must be {FRONT_VERSION}. "
+                                  f"Got {data.get('version')!r} instead.")
+        for key in ("scenario", "solutions", "algorithm"):
+            if key not in data:
+                raise ValidationError(f"The '{key}' field of HoverResult is missing.")
+        sols = data["solutions"]
+        if not isinstance(sols, list) or not sols:
+            raise ValidationError("The 'solutions' field of HoverResult must be a non-empty list.")
+        sc = Scenario.from_dict(data["scenario"])
+        mode = data.get("coverage_mode", "distinct")
+        plans = []
+        for k, s in enumerate(sols):
+            if not isinstance(s, dict):
+                raise ValidationError(f"The 'solutions[{k}]' field of HoverResult must be an object.")
+            for key in ("hover_points", "charging_power_w", "device_power_w"):
+                if key not in s:
+                    raise ValidationError(f"The 'solutions[{k}].{key}' field of HoverResult is missing.")
+            plans.append(Plan(scenario=sc, hover_points=s["hover_points"], charging_power_w=s["charging_power_w"],
+                              device_power_w=s["device_power_w"], coverage_mode=mode,
+                              provenance=s.get("provenance", {})))
+        F = np.array([[-p.objectives.f1, p.objectives.f2] for p in plans])
+        return cls(plans=plans, F=F, history=data.get("history", {}), algorithm=str(data["algorithm"]),
+                   seed=data.get("seed", 0), seconds=float(data.get("seconds", 0.0)), coverage_mode=mode,
+                   pop_size=data.get("pop_size"), generations=data.get("generations"), extra=data.get("extra", {}))
+
+    def save(self, path):
+        return write_json_atomic(path, self.to_dict())
+
+    @classmethod
+    def load(cls, path) -> HoverResult:
+        return cls.from_dict(read_json(path))

@@ -1,0 +1,50 @@
+"""Initial populations: random (plain NSGA-II, SPEA-II, MODA, MSSA), the k-means initialisation operator of
+Algorithm 1 (NSGA-II-KV), and the greedy coverage seeding of ``nsga2-kv+seed`` (beyond the paper)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._cover import DEFAULT_GREEDY_GRID_STEP_M, candidate_grid, greedy_cover
+from ._encoding import HoverEncoding
+from ._placements import kmeans_centres
+
+__all__ = ["random_population", "kmeans_population", "greedy_population"]
+
+
+def random_population(enc: HoverEncoding, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` rows uniform in the box (C1-C3, C9, C10), repaired (C4)."""
+    return enc.random(n, rng)
+
+
+def kmeans_population(enc: HoverEncoding, n: int, rng: np.random.Generator, n_clusterings: int):
+    """Algorithm 1: the horizontal hover coordinates are k-means cluster centres of the device positions, the
+    altitudes uniform in [Zmin, min(d_max, Zmax)] (then lifted over hills, C4); powers uniform in their bounds
+    as in random initialisation (the paper initialises only the hover points specially).
+
+    ``n_clusterings`` k-means++ runs with seeds drawn from ``rng`` are dealt round-robin to the ``n`` rows (the
+    paper runs one clustering; with one, every chromosome starts from the same horizontal points and differs in
+    altitude and powers only).  Returns ``(X, clustering_seeds)``; row ``k`` uses seed ``k % n_clusterings``.
+    """
+    seeds = rng.integers(0, 2**31 - 1, size=n_clusterings)
+    centres = np.stack([kmeans_centres(enc.scenario, int(s)) for s in seeds])  # (n_clusterings, M, 2)
+    X = rng.uniform(enc.xl, enc.xu, size=(n, enc.n_var))
+    q = X[:, :3 * enc.m].reshape(n, enc.m, 3)
+    q[..., :2] = centres[np.arange(n) % n_clusterings]
+    return enc.repair(X), seeds
+
+
+def greedy_population(enc: HoverEncoding, n: int, rng: np.random.Generator,
+                      step_m: float = DEFAULT_GREEDY_GRID_STEP_M) -> np.ndarray:
+    """``n`` greedy maximum-coverage placements (``greedy_cover``) on candidate grids of ``step_m`` whose origin is
+    shifted at random for every row but the first, ties broken at random; hover points at the candidates'
+    altitudes (Zmin, lifted over hills), charging and device powers at their maxima (as the K-means baseline)."""
+    sc = enc.scenario
+    rows = []
+    for k in range(n):  # a handful of seeds (default 5), each one sparse-matrix greedy run
+        off = (0.0, 0.0) if k == 0 else tuple(rng.uniform(0.0, step_m, 2))
+        grid = candidate_grid(sc, step_m, offset_m=off)
+        pick = greedy_cover(grid, enc.m, None if k == 0 else rng)
+        rows.append(enc.encode(grid.positions_m[pick], np.full(enc.m, sc.power.charging_w[1]),
+                               np.full(enc.n, sc.power.device_w[1]))[0])
+    return enc.repair(np.array(rows))

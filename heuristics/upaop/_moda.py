@@ -1,0 +1,105 @@
+"""MODA, the multi-objective dragonfly algorithm (Mirjalili, Neural Comput. Appl. 2016), vectorized over the swarm.
+
+Each dragonfly has a position X_i and a step dX_i.  With the neighbourhood of i the dragonflies whose distance
+to i is at most r in every coordinate (and not zero in any):
+
+    S_i = -sum_j (X_i - X_j)      separation          A_i = mean_j dX_j       alignment
+    C_i = mean_j X_j - X_i        cohesion            F_i = food - X_i        E_i = enemy + X_i
+
+where food and enemy are archive members from its sparsest and most crowded regions (``Archive``).  If the food
+is within r:  dX = s S + a A + c C + f F + e E + w dX.  Otherwise, with neighbours: dX = w dX + r1 A + r2 C +
+r3 S; without: a Levy flight X = X + Levy(D) * X and dX = 0.  Steps are clipped to dX_max = (ub - lb) / 10,
+positions to the bounds.  Schedules of the reference code: r = (ub - lb) (1/4 + 2 t / T), w from 0.9 to 0.2,
+my_c = max(0, 0.1 - 0.2 t / T), s, a, c = 2 rand my_c, f = 2 rand, e = my_c.
+
+Deviation: the initial steps are uniform in [-dX_max, dX_max] (the reference code draws them inside [lb, ub]
+and clips, which makes every step of a positive-bounded variable start at +dX_max).  Constraints: positions are
+repaired (``HoverEncoding.repair``) before evaluation; only feasible solutions enter the archive.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.special import gamma
+
+from wpcn_opt._validation import check_int
+
+from ._archive import DEFAULT_ARCHIVE_SIZE, Archive
+from ._base import HoverAlgorithm, Run
+from ._init import random_population
+
+__all__ = ["MODA", "levy_flight"]
+
+
+def levy_flight(rng: np.random.Generator, shape, beta: float = 1.5) -> np.ndarray:
+    """Mantegna's Levy step of the dragonfly reference code: 0.01 r1 sigma / |r2|^(1/beta), r1, r2 ~ U(0, 1)."""
+    sigma = (gamma(1 + beta) * np.sin(np.pi * beta / 2)
+             / (gamma((1 + beta) / 2) * beta * 2 ** ((beta - 1) / 2))) ** (1 / beta)
+    r1, r2 = rng.random(shape), rng.random(shape)
+    return 0.01 * r1 * sigma / np.abs(r2) ** (1 / beta)
+
+
+class MODA(HoverAlgorithm):
+    """Multi-objective dragonfly algorithm with an archive of ``archive_size`` non-dominated solutions."""
+
+    name = "moda"
+
+    def __init__(self, *, pop_size: int = 50, generations: int = 300, archive_size: int = DEFAULT_ARCHIVE_SIZE):
+        super().__init__(pop_size=pop_size, generations=generations)
+        self.archive_size = archive_size
+
+    def _validate(self):
+        super()._validate()
+        self.archive_size = check_int(self.archive_size, "archive_size", owner="MODA", lo=2, hi=100_000)
+
+    def _run(self, run: Run):
+        enc, rng = run.encoding, run.rng
+        lb, ub = enc.xl, enc.xu
+        span = ub - lb
+        dmax = span / 10.0
+        X = random_population(enc, self.pop_size, rng)
+        dX = rng.uniform(-dmax, dmax, size=X.shape)
+        F, CV = run.evaluate(X)
+        archive = Archive(self.archive_size, rng)
+        archive.update(X, F, CV)
+        run.tick(0, archive.F, np.zeros(len(archive)))
+        T = self.generations
+        for t in range(1, T + 1):
+            r = span * (0.25 + 2.0 * t / T)
+            w = 0.9 - t * (0.7 / T)
+            my_c = max(0.0, 0.1 - t * (0.1 / (T / 2)))
+            s, a, c = 2 * rng.random(3) * my_c
+            f, e = 2 * rng.random(), my_c
+            if len(archive):
+                food, enemy = archive.food(), archive.enemy()
+            else:  # no feasible solution yet: the least-violating dragonfly
+                food = enemy = X[np.argmin(CV)]
+            diff = np.abs(X[:, None, :] - X[None, :, :])
+            nb = (diff <= r).all(-1) & (diff != 0).all(-1)
+            cnt = nb.sum(1)
+            nbf = nb.astype(float)
+            S = -(cnt[:, None] * X - nbf @ X)
+            many = cnt > 1
+            denom = np.maximum(cnt, 1)[:, None]
+            A = np.where(many[:, None], (nbf @ dX) / denom, dX)
+            C = np.where(many[:, None], (nbf @ X) / denom, X) - X
+            near_food = (np.abs(X - food) <= r).all(1)
+            near_enemy = (np.abs(X - enemy) <= r).all(1)
+            Fd = np.where(near_food[:, None], food - X, 0.0)
+            En = np.where(near_enemy[:, None], enemy + X, 0.0)
+            swarm = s * S + a * A + c * C + f * Fd + e * En + w * dX
+            r1, r2, r3 = rng.random((3,) + X.shape)
+            roam = w * dX + r1 * A + r2 * C + r3 * S
+            step = np.where(near_food[:, None], swarm, roam)
+            step = np.clip(step, -dmax, dmax)
+            levy = ~near_food & ~many
+            new_dX = np.where(levy[:, None], 0.0, step)
+            X = np.where(levy[:, None], X + levy_flight(rng, X.shape) * X, X + new_dX)
+            dX = new_dX
+            X = enc.repair(X)
+            F, CV = run.evaluate(X)
+            archive.update(X, F, CV)
+            run.tick(t, archive.F, np.zeros(len(archive)))
+        if len(archive) == 0:
+            return X, F, CV
+        return archive.X, archive.F, np.zeros(len(archive))

@@ -1,0 +1,93 @@
+"""NSGA-II (random initialisation), NSGA-II-KV (Algorithm 2: k-means initialisation operator, Algorithm 1, and the
+variable-dimension encoding) and ``nsga2-kv+seed`` (beyond the paper: greedy coverage seeds), on pymoo's NSGA-II.
+
+NSGA-II itself is pymoo's (Deb et al. 2002): binary tournament on rank and crowding, SBX crossover (eta 15,
+probability 0.9), polynomial mutation (eta 20, probability 1/D per variable), rank-and-crowding survival - all
+pymoo's defaults.  Two choices of this toolkit:
+
+- constraints: repair (clip to the box, lift hover points over the terrain) plus constraint-domination for the
+  residual C4 shortfall (see ``_encoding.py`` for why);
+- ``eliminate_duplicates=False``: Deb's NSGA-II has no duplicate elimination, and pymoo's costs a
+  population-by-population distance matrix over ~1100 variables every generation (about 4 ms, more than the
+  evaluation).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pymoo.algorithms.moo.nsga2 import NSGA2 as _PymooNSGA2
+
+from wpcn_opt._validation import check_int, check_real
+
+from ._base import HoverAlgorithm, Run
+from ._cover import DEFAULT_GREEDY_GRID_STEP_M
+from ._init import greedy_population, kmeans_population, random_population
+from ._pymoo import HoverRepair, run_pymoo
+
+__all__ = ["NSGA2", "NSGA2KV", "NSGA2KVSeed", "DEFAULT_N_CLUSTERINGS", "DEFAULT_SEED_FRACTION"]
+
+#: distinct k-means++ clusterings dealt over the NSGA-II-KV population (the paper runs one; not stated)
+DEFAULT_N_CLUSTERINGS = 10
+#: share of the ``nsga2-kv+seed`` population started from greedy coverage placements (the rest as NSGA-II-KV)
+DEFAULT_SEED_FRACTION = 0.1
+
+
+class NSGA2(HoverAlgorithm):
+    """Conventional NSGA-II with random initialisation (the paper's baseline)."""
+
+    name = "nsga2"
+
+    def _initial(self, run: Run) -> np.ndarray:
+        return random_population(run.encoding, self.pop_size, run.rng)
+
+    def _run(self, run: Run):
+        X0 = self._initial(run)
+        algo = _PymooNSGA2(pop_size=self.pop_size, sampling=X0, repair=HoverRepair(run.encoding),
+                           eliminate_duplicates=False)
+        return run_pymoo(run, algo)
+
+
+class NSGA2KV(NSGA2):
+    """NSGA-II-KV (Algorithm 2): NSGA-II whose initial hover points are k-means centres (Algorithm 1)."""
+
+    name = "nsga2-kv"
+
+    def __init__(self, *, pop_size: int = 50, generations: int = 300, n_clusterings: int = DEFAULT_N_CLUSTERINGS):
+        super().__init__(pop_size=pop_size, generations=generations)
+        self.n_clusterings = n_clusterings
+
+    def _validate(self):
+        super()._validate()
+        self.n_clusterings = check_int(self.n_clusterings, "n_clusterings", owner=type(self).__name__, lo=1,
+                                       hi=self.pop_size)
+
+    def _initial(self, run: Run) -> np.ndarray:
+        return kmeans_population(run.encoding, self.pop_size, run.rng, self.n_clusterings)[0]
+
+
+class NSGA2KVSeed(NSGA2KV):
+    """NSGA-II-KV with a share ``seed_fraction`` of the initial population replaced by greedy maximum-coverage
+    placements (``greedy_population``), beyond the paper.  Elitism keeps the best-covering non-dominated solution,
+    so the final front's coverage is never below the best seed's."""
+
+    name = "nsga2-kv+seed"
+
+    def __init__(self, *, pop_size: int = 50, generations: int = 300, n_clusterings: int = DEFAULT_N_CLUSTERINGS,
+                 seed_fraction: float = DEFAULT_SEED_FRACTION, grid_step_m: float = DEFAULT_GREEDY_GRID_STEP_M):
+        super().__init__(pop_size=pop_size, generations=generations, n_clusterings=n_clusterings)
+        self.seed_fraction = seed_fraction
+        self.grid_step_m = grid_step_m
+
+    def _validate(self):
+        super()._validate()
+        owner = type(self).__name__
+        self.seed_fraction = check_real(self.seed_fraction, "seed_fraction", owner=owner, lo=0.0, hi=1.0)
+        self.grid_step_m = check_real(self.grid_step_m, "grid_step_m", owner=owner, lo=0.25, hi=50.0)
+
+    def _initial(self, run: Run) -> np.ndarray:
+        X = super()._initial(run)
+        n_seed = int(round(self.seed_fraction * self.pop_size))
+        if self.seed_fraction > 0:
+            n_seed = max(1, n_seed)
+            X[:n_seed] = greedy_population(run.encoding, n_seed, run.rng, self.grid_step_m)
+        return X
