@@ -1,4 +1,19 @@
-"""Refinement of heuristic plans (DESIGN.md 7): CasADi/IPOPT waypoint NLP, cvxpy/Clarabel power program and
-python-fcl collision verification.  Imports ``wpcn_opt`` only."""
+"""Refinement of heuristic plans (DESIGN.md 7): cvxpy/Clarabel power program, CasADi/IPOPT waypoint NLP (and an
+optional hover-point NLP), python-fcl collision verification.  Imports ``wpcn_opt`` only.
 
-__all__: list[str] = []
+- ``refine(plan, *, powers=True, waypoints=True, hover=False, margin_m=None) -> (Plan, RefineReport)``
+- ``verify(plan, *, margin_m=None, resolution_m=None) -> VerifyResult``
+- ``optimal_powers(plan) -> (Plan, PartReport)``
+"""
+
+from ._powers import optimal_powers, power_bounds
+from ._refine import RefineRefused, refine
+from ._report import PartReport, RefineReport
+from ._status import CVXPY_STATUS, IPOPT_STATUS, OUTCOMES, SCIPY_STATUS, STATUSES, map_status
+from ._verify import VerifyResult, verify
+from ._waypoint_nlp import WaypointNLP
+from ._waypoints import optimal_waypoints
+
+__all__ = ["refine", "RefineRefused", "RefineReport", "PartReport", "verify", "VerifyResult", "optimal_powers",
+           "power_bounds", "optimal_waypoints", "WaypointNLP", "STATUSES", "OUTCOMES", "CVXPY_STATUS",
+           "IPOPT_STATUS", "SCIPY_STATUS", "map_status"]

@@ -18,7 +18,9 @@ __all__ = ["main", "COMMAND_MODULES"]
 #: modules that add subcommands, in the order they appear in ``--help``
 COMMAND_MODULES = (
     "wpcn_opt.cli._core",
+    "wpcn_opt.cli._hover",
     "wpcn_opt.cli._mission",
+    "wpcn_opt.cli._refine",
 )
 
 

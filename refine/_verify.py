@@ -1,0 +1,200 @@
+"""Collision verification of a plan's flown route with python-fcl (DESIGN.md 7).
+
+"Collision-free" means what the model means (DESIGN.md 4): every point of every flown piece is at least
+``margin_m`` above the terrain, ``z - Ob(x, y) >= margin``.  The check is done in two steps:
+
+1. FCL.  The terrain is a triangle-mesh BVH of the heightfield (right triangles with legs ``resolution_m``; the
+   mesh is within ``mesh_error_m = kappa r^2 / 4`` of Ob, ``kappa`` the curvature bound of ``_bounds.py``).  Each
+   flown piece is a capsule of radius ``margin + mesh_error`` rotated onto the piece (FCL's capsule axis is its
+   local +z).  A capsule that does not touch the mesh is certified: the vertical clearance is at least the
+   Euclidean distance to the true surface, which is at least ``radius - mesh_error = margin``.  Conversely a
+   piece with vertical clearance below the margin somewhere always touches the mesh, so FCL misses nothing.
+   Triangles lying wholly below ``Zmin - radius`` cannot touch any capsule (every flown point is at least at
+   Zmin, C3/C7) and are left out of the mesh.  The mesh is a surface, not a solid, so a piece wholly below it
+   reports no contact: the vertical clearance of every tour vertex is also checked analytically.
+2. Exact classification of the pieces FCL flags (a capsule also touches a steep slope whose vertical clearance
+   is fine): dense analytic sampling of ``z - Ob`` at a spacing whose possible dip between samples
+   (``kappa h^2 / 8``) is at most 1e-4 m; the piece collides when a sample is more than ``VERIFY_TOL_M`` (1e-6 m,
+   rounding) below the margin.  So ``ok`` certifies a clearance of at least ``margin - 1e-4 m`` everywhere, and a
+   reported collision is a witnessed point below the margin.
+
+``min_clearance_m`` is the least sampled vertical clearance over the whole route (every piece sampled at
+0.25 m, flagged pieces at the fine spacing).  FCL's binding holds the GIL; the mesh BVH is cached per terrain,
+margin and resolution.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from wpcn_opt import Plan, flown_segments, segment_clearance_m
+from wpcn_opt._validation import check_real
+
+from ._bounds import curvature_bound, mesh_error_bound_m
+
+__all__ = ["VerifyResult", "verify", "DEFAULT_MESH_ERROR_M", "terrain_mesh"]
+
+#: target height error of the auto-sized heightfield mesh (the resolution follows from the curvature bound)
+DEFAULT_MESH_ERROR_M = 0.05
+#: resolution limits of the auto-sized mesh, m (finer than 0.5 m costs time for nothing; coarser than 5 m
+#: misrepresents the hills' flanks)
+RESOLUTION_RANGE_M = (0.5, 5.0)
+#: certified accuracy of the exact classification of flagged pieces, m
+_FINE_DIP_M = 1e-4
+_COARSE_SPACING_M = 0.25
+#: rounding tolerance of the classification (a hover point lifted to exactly Ob + margin must pass), m
+VERIFY_TOL_M = 1e-6
+
+
+@dataclass
+class VerifyResult:
+    """Outcome of ``verify``; ``colliding_segments`` index the flown pieces in tour order
+    (piece ``j * (K + 1) + k`` is the k-th piece of segment j, hover j -> hover j+1)."""
+
+    ok: bool
+    min_clearance_m: float
+    colliding_segments: list
+    mesh_error_m: float           #: bound on |mesh - Ob| used in the capsule radius
+    mesh_error_measured_m: float  #: largest |mesh - Ob| found at edge midpoints and centroids
+    margin_m: float
+    resolution_m: float
+    capsule_radius_m: float
+    n_segments: int
+    n_triangles: int
+    fcl_flagged: list = field(default_factory=list)
+    segment_clearance_m: list = field(default_factory=list)
+    seconds: float = 0.0
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+_MESH_CACHE: dict = {}
+
+
+def terrain_mesh(scenario, resolution_m: float, cutoff_m: float):
+    """(BVH collision object, n_triangles, measured max height error) of the heightfield over the area
+    (padded by one cell), without the triangles whose every vertex is below ``cutoff_m``."""
+    import fcl
+
+    key = (tuple(tuple(o.to_dict().values()) for o in scenario.obstacles), scenario.area_x_m,
+           scenario.area_y_m, round(resolution_m, 9), round(cutoff_m, 9))
+    hit = _MESH_CACHE.get(key)
+    if hit is not None:
+        return hit
+    ter = scenario.terrain
+    (x0, x1), (y0, y1) = scenario.area_x_m, scenario.area_y_m
+    nx = int(np.ceil((x1 - x0) / resolution_m)) + 3
+    ny = int(np.ceil((y1 - y0) / resolution_m)) + 3
+    xs = x0 - resolution_m + resolution_m * np.arange(nx)
+    ys = y0 - resolution_m + resolution_m * np.arange(ny)
+    gx, gy = np.meshgrid(xs, ys)
+    gz = ter.height(gx, gy)
+    idx = np.arange(nx * ny).reshape(ny, nx)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
+    tris = np.concatenate([np.column_stack([a, b, c]), np.column_stack([a, c, d])])
+    z = gz.ravel()
+    keep = z[tris].max(1) >= cutoff_m
+    tris = tris[keep]
+    verts = np.column_stack([gx.ravel(), gy.ravel(), z])
+    if tris.size:
+        used, inv = np.unique(tris, return_inverse=True)
+        tris = inv.reshape(-1, 3)
+        verts = verts[used]
+        # measured error at the edge midpoints and centroids (where linear interpolation errs most)
+        p = verts[tris]
+        probes = np.concatenate([(p[:, 0] + p[:, 1]) / 2, (p[:, 1] + p[:, 2]) / 2, (p[:, 0] + p[:, 2]) / 2,
+                                 p.mean(1)])
+        measured = float(np.abs(probes[:, 2] - ter.height(probes[:, 0], probes[:, 1])).max())
+        model = fcl.BVHModel()
+        model.beginModel(len(verts), len(tris))
+        model.addSubModel(verts, tris.astype(np.int32))
+        model.endModel()
+        obj = fcl.CollisionObject(model, fcl.Transform())
+    else:
+        obj, measured = None, 0.0
+    out = (obj, int(len(tris)), measured)
+    if len(_MESH_CACHE) >= 8:
+        _MESH_CACHE.pop(next(iter(_MESH_CACHE)))
+    _MESH_CACHE[key] = out
+    return out
+
+
+def _rotation_onto(u):
+    """Rotation matrix taking +z onto the unit vector ``u`` (Rodrigues)."""
+    z = np.array([0.0, 0.0, 1.0])
+    axis = np.cross(z, u)
+    s = np.linalg.norm(axis)
+    c = float(u @ z)
+    if s < 1e-12:
+        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    k = axis / s
+    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + s * kx + (1 - c) * kx @ kx
+
+
+def _fcl_flags(mesh_obj, starts, ends, radius):
+    import fcl
+
+    flags = np.zeros(len(starts), bool)
+    if mesh_obj is None:
+        return flags
+    req = fcl.CollisionRequest()
+    for i, (a, b) in enumerate(zip(starts, ends)):
+        d = b - a
+        length = float(np.linalg.norm(d))
+        if length < 1e-9:
+            geom, rot = fcl.Sphere(radius), np.eye(3)
+        else:
+            geom, rot = fcl.Capsule(radius, length), _rotation_onto(d / length)
+        obj = fcl.CollisionObject(geom, fcl.Transform(rot, (a + b) / 2))
+        res = fcl.CollisionResult()
+        flags[i] = fcl.collide(obj, mesh_obj, req, res) > 0
+    return flags
+
+
+def verify(plan: Plan, *, margin_m: float | None = None, resolution_m: float | None = None) -> VerifyResult:
+    """Verify that every flown piece of ``plan`` keeps ``margin_m`` (default: the scenario's ``clearance_m``)
+    above the terrain; see the module docstring.  ``resolution_m`` (default: sized so the mesh error is at
+    most ``DEFAULT_MESH_ERROR_M``) is the heightfield mesh spacing."""
+    t0 = time.perf_counter()
+    if not isinstance(plan, Plan):
+        from wpcn_opt import ValidationError
+        raise ValidationError(f"verify takes a Plan. Got {type(plan).__name__} instead.")
+    sc = plan.scenario
+    margin = sc.clearance_m if margin_m is None else check_real(margin_m, "margin_m", owner="verify", lo=0.0,
+                                                                 hi=100.0)
+    kappa = curvature_bound(sc)
+    if resolution_m is None:
+        r = np.sqrt(4.0 * DEFAULT_MESH_ERROR_M / kappa) if kappa > 0 else RESOLUTION_RANGE_M[1]
+        res_m = float(np.clip(r, *RESOLUTION_RANGE_M))
+    else:
+        res_m = check_real(resolution_m, "resolution_m", owner="verify", lo=0.05, hi=50.0)
+    err = mesh_error_bound_m(kappa, res_m)
+    radius = margin + err
+    a, b = (x.reshape(-1, 3) for x in flown_segments(plan.hover_points, plan.waypoints))
+    mesh_obj, n_tri, measured = terrain_mesh(sc, res_m, sc.altitude_min_m - radius)
+    radius = margin + max(err, measured)
+    flags = _fcl_flags(mesh_obj, a, b, radius)
+    ter = sc.terrain
+    vertex_clear = a[:, 2] - ter.height(a[:, 0], a[:, 1])
+    below = (vertex_clear < margin) | (np.roll(vertex_clear, -1) < margin)
+    clearance = segment_clearance_m(ter, a, b, _COARSE_SPACING_M)
+    examine = np.flatnonzero(flags | below)
+    colliding = []
+    if examine.size:
+        fine = np.sqrt(8.0 * _FINE_DIP_M / kappa) if kappa > 0 else _COARSE_SPACING_M
+        fine = min(fine, _COARSE_SPACING_M)
+        exact = segment_clearance_m(ter, a[examine], b[examine], fine)
+        clearance[examine] = np.minimum(clearance[examine], exact)
+        colliding = [int(i) for i in examine[exact < margin - VERIFY_TOL_M]]
+    return VerifyResult(ok=not colliding, min_clearance_m=float(clearance.min()), colliding_segments=colliding,
+                        mesh_error_m=float(max(err, measured)), mesh_error_measured_m=measured,
+                        margin_m=float(margin), resolution_m=res_m,
+                        capsule_radius_m=float(radius), n_segments=int(len(a)), n_triangles=n_tri,
+                        fcl_flagged=[int(i) for i in np.flatnonzero(flags)],
+                        segment_clearance_m=[float(c) for c in clearance],
+                        seconds=time.perf_counter() - t0)

@@ -1,0 +1,240 @@
+"""The waypoint NLP (DESIGN.md 7): all waypoints of the tour as variables, hover points fixed.
+
+    minimise   sum_p sqrt(|d_p|^2 + eps^2)  +  rho * sum_p |d_p|^2         (d_p: flown piece p)
+    subject to z_s - Ob(x_s, y_s) >= margin + dip     at every waypoint and at n_p interior points of every
+                                                      piece p (including q_j -> w_j^1 and w_j^K -> q_{j+1})
+               |d_p| <= L_p                            (keeps the samples of piece p at most h apart)
+               area and waypoint-altitude bounds (C5-C7)
+
+``eps`` smooths the norm at zero length.  ``rho`` is the spacing regulariser: the pure length objective is
+degenerate (waypoints slide freely along straight stretches, pieces collapse to millimetres and IPOPT runs to its
+iteration limit, DESIGN.md 10); the convex ``rho * sum |d_p|^2`` term is minimised by equal spacing on each
+straight stretch and changes the length optimum by a small amount for a small ``rho``.  ``dip = kappa h^2 / 8``
+(``_bounds.py``) is what the terrain can hide between samples ``h`` apart, so a feasible point of the NLP keeps
+``margin`` along every piece, not only at the samples.  ``Ob`` is the analytic Gaussian-hill terrain written in
+CasADi, so IPOPT gets exact first and second derivatives (MX graph, no expand: fastest to build).
+
+``WaypointNLP`` holds the formulation; ``solve_ipopt`` solves it; ``scipy_functions`` exposes the same functions
+(and exact derivatives) to a scipy peer for comparison.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ._bounds import curvature_bound, sample_dip_m
+
+__all__ = ["WaypointNLP", "DEFAULT_RHO", "DEFAULT_SAMPLE_SPACING_M", "DEFAULT_EPS_M"]
+
+#: spacing-regulariser weight rho, 1/m (DESIGN.md 10 uses 0.1 as an example; 0.01 keeps IPOPT's iteration
+#: count as low and moves the length optimum by well under 0.1%, measured in benchmarks/bench_refine.py)
+DEFAULT_RHO = 0.01
+#: largest distance between clearance samples along a piece, m (dip bound ~0.04 m on the paper terrain)
+DEFAULT_SAMPLE_SPACING_M = 4.0
+#: smoothing of the Euclidean norm, m
+DEFAULT_EPS_M = 1e-3
+#: samples over ground lower than this at the warm start start inactive (constraint generation adds them back
+#: if a solve violates them); waypoints never fly below Zmin = 5 m, so lower ground cannot bind at margin 0.5
+PRUNE_M = 3.0
+#: a sample counts as violated when it is this far below the NLP margin (IPOPT's constr_viol_tol is 1e-4)
+CONSTRAINT_TOL_M = 1e-6
+#: geometric refinement levels of the samples next to a hover point (last gap: 1/64 of the uniform spacing)
+REFINE_LEVELS = 6
+#: extra clearance asked of the NLP beyond margin + dip, absorbs IPOPT's constraint tolerance, m
+SAFETY_M = 1e-3
+#: a piece may grow to this factor of its warm-start length, or of its segment's equal share, whichever larger
+GROWTH = 1.5
+
+
+def _sparse(rows, cols, vals, shape):
+    import casadi as ca
+    import scipy.sparse as sp
+    m = sp.csc_matrix((vals, (rows, cols)), shape=shape)
+    return ca.DM(ca.Sparsity(shape[0], shape[1], m.indptr.tolist(), m.indices.tolist()), m.data.tolist())
+
+
+class WaypointNLP:
+    """The waypoint NLP for fixed hover points ``hover_points (M, 3)`` and ``K`` waypoints per segment,
+    with sample counts sized from the warm start ``waypoints0 (M, K, 3)``."""
+
+    def __init__(self, scenario, hover_points, waypoints0, *, margin_m, rho=DEFAULT_RHO,
+                 spacing_m=DEFAULT_SAMPLE_SPACING_M, eps_m=DEFAULT_EPS_M):
+        import casadi as ca
+
+        t0 = time.perf_counter()
+        q = np.asarray(hover_points, float)
+        w0 = np.asarray(waypoints0, float)
+        m, k = w0.shape[:2]
+        self.m, self.k, self.scenario = m, k, scenario
+        self.margin_m = float(margin_m)
+        self.kappa = curvature_bound(scenario)
+        self.dip_m = sample_dip_m(self.kappa, spacing_m)
+        self.nlp_margin_m = self.margin_m + self.dip_m + SAFETY_M
+        n_wp = m * k
+        n_nodes = m * (k + 1)
+        node_is_wp = np.ones(n_nodes, bool)
+        node_is_wp[:: k + 1] = False
+        wp_node = np.flatnonzero(node_is_wp)
+        nodes0 = np.concatenate([q[:, None, :], w0], axis=1).reshape(-1, 3)
+        d0 = np.roll(nodes0, -1, axis=0) - nodes0
+        len0 = np.sqrt((d0 ** 2).sum(1))
+        seg_len = len0.reshape(m, k + 1).sum(1)
+        cap = np.maximum(GROWTH * len0, GROWTH * np.repeat(seg_len / (k + 1), k + 1))
+        cap = np.maximum(cap, spacing_m)
+        n_int = np.ceil(cap / spacing_m).astype(int) - 1           # interior samples of each piece
+        self.length_cap_m = cap
+        nxt = np.roll(np.arange(n_nodes), -1)
+
+        x = ca.MX.sym("w", n_wp * 3)
+        xm = ca.reshape(x, 3, n_wp).T
+        sel = _sparse(wp_node, np.arange(n_wp), np.ones(n_wp), (n_nodes, n_wp))
+        const = np.zeros((n_nodes, 3))
+        const[~node_is_wp] = q
+        nodes = ca.mtimes(sel, xm) + ca.DM(const)
+        diff = _sparse(np.r_[np.arange(n_nodes), np.arange(n_nodes)], np.r_[nxt, np.arange(n_nodes)],
+                       np.r_[np.ones(n_nodes), -np.ones(n_nodes)], (n_nodes, n_nodes))
+        d = ca.mtimes(diff, nodes)  # piece p: node p -> node p+1 (cyclic)
+        sq = ca.sum2(d * d)
+        objective = ca.sum1(ca.sqrt(sq + eps_m ** 2)) + rho * ca.sum1(sq)
+
+        # sample points: each waypoint (t = 0 of the piece it starts) and the interior points of every piece;
+        # next to a (fixed) hover point the samples are refined geometrically, because the hover point may sit
+        # right at the margin and the first piece must not dip below it
+        ts, pieces, reqs = [], [], []
+        for p_ in range(n_nodes):
+            step = 1.0 / (n_int[p_] + 1)
+            t = list(step * np.arange(1, n_int[p_] + 1))
+            if not node_is_wp[p_]:
+                t += list(step * 0.5 ** np.arange(1, REFINE_LEVELS + 1))
+            if not node_is_wp[nxt[p_]]:
+                t += list(1 - step * 0.5 ** np.arange(1, REFINE_LEVELS + 1))
+            t = np.unique(np.clip(t, 0.0, 1.0))
+            gaps = np.diff(np.r_[0.0, t, 1.0])
+            h = cap[p_] * np.maximum(gaps[:-1], gaps[1:])
+            ts.append(t)
+            pieces.append(np.full(t.size, p_))
+            reqs.append(self.margin_m + SAFETY_M + sample_dip_m(self.kappa, h))
+        t, piece = np.concatenate(ts), np.concatenate(pieces)
+        self._sample_a = np.r_[wp_node, piece]            # node each sample interpolates from ...
+        self._sample_b = np.r_[wp_node, nxt[piece]]       # ... and to
+        self._sample_t = np.r_[np.zeros(n_wp), t]
+        self._sample_piece = np.r_[wp_node, piece]
+        self._req = np.r_[np.full(n_wp, self.nlp_margin_m), np.concatenate(reqs)]
+        self._q, self._node_is_wp, self._n_nodes = q, node_is_wp, n_nodes
+        self._nodes, self._sq, self._rho, self._eps = nodes, sq, rho, eps_m
+        self.n_samples = int(self._sample_t.size)
+        # constraint generation: start from the samples over ground that could matter (Ob above PRUNE_M at the
+        # warm start); samples found violated after a solve are added and the NLP is solved again
+        ob0 = scenario.terrain.height(*self._sample_points(nodes0)[:, :2].T)
+        self.active = ob0 > PRUNE_M
+        (x0, x1), (y0, y1) = scenario.area_x_m, scenario.area_y_m
+        zlo, zhi = scenario.waypoint_altitude_m
+        self.lbx = np.tile([x0, y0, zlo], n_wp)
+        self.ubx = np.tile([x1, y1, zhi], n_wp)
+        self.x0 = np.clip(w0.reshape(-1), self.lbx, self.ubx)
+        self._x, self._f = x, objective
+        self.n_variables = n_wp * 3
+        self._build()
+        self.build_seconds = time.perf_counter() - t0
+
+    def _sample_points(self, nodes):
+        a, b, t = nodes[self._sample_a], nodes[self._sample_b], self._sample_t[:, None]
+        return a + t * (b - a)
+
+    def _build(self):
+        import casadi as ca
+
+        idx = np.flatnonzero(self.active)
+        n = idx.size
+        rows = np.r_[np.arange(n), np.arange(n)]
+        cols = np.r_[self._sample_a[idx], self._sample_b[idx]]
+        vals = np.r_[1 - self._sample_t[idx], self._sample_t[idx]]
+        interp = _sparse(rows, cols, vals, (n, self._n_nodes))
+        pts = ca.mtimes(interp, self._nodes)
+        px, py, pz = pts[:, 0], pts[:, 1], pts[:, 2]
+        ob = 0
+        for o in self.scenario.obstacles:
+            ob = ob + o.height * ca.exp(-((px - o.x) / o.spread_x) ** 2 - ((py - o.y) / o.spread_y) ** 2)
+        self._g = ca.vertcat(pz - ob, self._sq)
+        self.lbg = np.r_[self._req[idx], np.zeros(self._n_nodes)]
+        self.ubg = np.r_[np.full(n, np.inf), self.length_cap_m ** 2]
+        self.n_clearance = n
+        self.n_constraints = int(self._g.shape[0])
+
+    def nodes(self, x) -> np.ndarray:
+        w = np.asarray(x, float).reshape(self.m, self.k, 3)
+        return np.concatenate([self._q[:, None, :], w], axis=1).reshape(-1, 3)
+
+    def sample_clearance(self, x) -> np.ndarray:
+        """``z - Ob`` at every sample (active or not) of the variable vector ``x``."""
+        p = self._sample_points(self.nodes(x))
+        return p[:, 2] - self.scenario.terrain.height(p[:, 0], p[:, 1])
+
+    def _ipopt_once(self, x0, opts):
+        import casadi as ca
+
+        solver = ca.nlpsol("waypoints", "ipopt", {"x": self._x, "f": self._f, "g": self._g}, opts)
+        t0 = time.perf_counter()
+        sol = solver(x0=x0, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
+        st = solver.stats()
+        return (np.asarray(sol["x"]).ravel(), str(st.get("return_status", "unknown")),
+                int(st.get("iter_count", 0)), time.perf_counter() - t0, float(sol["f"]))
+
+    def solve_ipopt(self, *, max_iter=500, tol=1e-8, max_seconds=30.0, max_rounds=4):
+        """Solve with IPOPT (exact Hessian), adding violated samples and re-solving (warm) up to
+        ``max_rounds`` times.  Returns a dict with x, status (IPOPT's last return_status), iterations and
+        seconds (summed over rounds), rounds, objective and the worst clearance shortfall over all samples."""
+        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": int(max_iter),
+                "ipopt.tol": float(tol), "ipopt.max_wall_time": float(max_seconds),
+                "ipopt.mu_strategy": "adaptive", "error_on_fail": False}
+        x, iters, secs, rounds = self.x0, 0, 0.0, 0
+        status, obj = "not_run", float("nan")
+        for _ in range(max_rounds):
+            rounds += 1
+            x, status, it, dt, obj = self._ipopt_once(x, opts)
+            iters, secs = iters + it, secs + dt
+            short = self.sample_clearance(x) < self._req - CONSTRAINT_TOL_M
+            new = short & ~self.active
+            if not new.any() or status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+                break
+            # add every sample of each piece that had a violated sample
+            self.active |= np.isin(self._sample_piece, self._sample_piece[new])
+            self._build()
+        shortfall = float(np.maximum(self._req - self.sample_clearance(x), 0).max(initial=0.0))
+        return {"x": x, "status": status, "iterations": iters, "seconds": secs, "rounds": rounds,
+                "objective": obj, "shortfall_m": shortfall}
+
+    def tour_length(self, x) -> float:
+        n = self.nodes(x)
+        return float(np.sqrt(((np.roll(n, -1, axis=0) - n) ** 2).sum(1)).sum())
+
+    def waypoints(self, x) -> np.ndarray:
+        """(M, K, 3) waypoints of a variable vector, clipped into the box bounds."""
+        return np.clip(np.asarray(x, float).reshape(-1), self.lbx, self.ubx).reshape(self.m, self.k, 3)
+
+    def scipy_functions(self):
+        """(f, grad, g, jac) numpy callables of the same formulation (exact CasADi derivatives), for a peer."""
+        import casadi as ca
+
+        x = self._x
+        ff = ca.Function("f", [x], [self._f, ca.gradient(self._f, x)])
+        gg = ca.Function("g", [x], [self._g, ca.jacobian(self._g, x)])
+
+        def f(v):
+            return float(ff(v)[0])
+
+        def grad(v):
+            return np.asarray(ff(v)[1]).ravel()
+
+        def g(v):
+            return np.asarray(gg(v)[0]).ravel()
+
+        def jac(v):
+            import scipy.sparse as sp
+            j = gg(v)[1]
+            sp_ = j.sparsity()
+            return sp.csc_matrix((np.asarray(j.nonzeros()), sp_.row(), sp_.colind()), shape=j.shape)
+
+        return f, grad, g, jac

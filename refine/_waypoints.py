@@ -1,0 +1,80 @@
+"""The waypoint part of ``refine``: solve the waypoint NLP with IPOPT and accept the result only when it is
+verified (dense sampling every 0.25 m and FCL) and no longer than the input."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from wpcn_opt import Plan
+
+from ._report import PartReport
+from ._status import IPOPT_STATUS, map_status
+from ._verify import verify
+from ._waypoint_nlp import DEFAULT_RHO, DEFAULT_SAMPLE_SPACING_M, WaypointNLP
+
+__all__ = ["optimal_waypoints"]
+
+#: f3 must not rise by more than this (m) for a result to count as no-worse (rounding of the sums)
+LENGTH_TOL_M = 1e-9
+
+
+def optimal_waypoints(plan: Plan, *, margin_m: float, input_ok: bool, rho: float = DEFAULT_RHO,
+                      spacing_m: float = DEFAULT_SAMPLE_SPACING_M, max_iter: int = 500,
+                      max_seconds: float = 30.0, resolution_m=None) -> tuple[Plan, PartReport]:
+    """The plan with IPOPT-optimised waypoints, or the input plan with the reason it was kept.
+
+    ``input_ok`` says whether the input route passed ``verify``: if it did, the result must also be no longer;
+    if it did not (a colliding route), any verified result is a repair and is accepted even if longer."""
+    t0 = time.perf_counter()
+    before = plan.objectives.f3
+    rep = PartReport(part="waypoints", solver="CasADi/IPOPT", objective="f3", before=before, after=before)
+    if plan.n_waypoints == 0:
+        rep.reason = "the plan has no waypoints (K = 0): nothing to optimise"
+        rep.seconds = time.perf_counter() - t0
+        return plan, rep
+    try:
+        nlp = WaypointNLP(plan.scenario, plan.hover_points, plan.waypoints, margin_m=margin_m, rho=rho,
+                          spacing_m=spacing_m)
+        sol = nlp.solve_ipopt(max_iter=max_iter, max_seconds=max_seconds)
+    except Exception as exc:  # CasADi raises RuntimeError on evaluation errors
+        rep.status, rep.outcome, rep.raw_status = "solver_error", "kept", type(exc).__name__
+        rep.reason = f"IPOPT failed: {exc}".splitlines()[0][:300]
+        rep.seconds = time.perf_counter() - t0
+        return plan, rep
+    rep.raw_status = sol["status"]
+    rep.status = map_status(IPOPT_STATUS, sol["status"])
+    rep.iterations = sol["iterations"]
+    rep.details.update(n_variables=nlp.n_variables, n_clearance_constraints=nlp.n_clearance,
+                       n_samples=nlp.n_samples, rounds=sol["rounds"], build_seconds=nlp.build_seconds,
+                       solve_seconds=sol["seconds"], nlp_margin_m=nlp.nlp_margin_m, rho=rho, spacing_m=spacing_m,
+                       sample_shortfall_m=sol["shortfall_m"])
+    if rep.status != "optimal":
+        rep.outcome, rep.reason = "kept", f"IPOPT status {sol['status']}"
+        rep.seconds = time.perf_counter() - t0
+        return plan, rep
+    w = nlp.waypoints(sol["x"])
+    if not np.isfinite(w).all():
+        rep.status, rep.outcome, rep.reason = "solver_error", "kept", "IPOPT returned non-finite waypoints"
+        rep.seconds = time.perf_counter() - t0
+        return plan, rep
+    cand = plan.replace(waypoints=w, provenance={**plan.provenance, "waypoints": "refine.optimal_waypoints"})
+    f3 = cand.objectives.f3
+    dense = float(cand.segment_clearance_m(0.25).min())
+    v = verify(cand, margin_m=margin_m, resolution_m=resolution_m)
+    rep.details.update(dense_min_clearance_m=dense, verify_ok=v.ok, length_m=f3)
+    rep.seconds = time.perf_counter() - t0
+    if not v.ok or dense < margin_m:
+        rep.outcome = "kept"
+        rep.reason = (f"the solution failed verification (min clearance {min(dense, v.min_clearance_m):.4g} m, "
+                      f"{len(v.colliding_segments)} colliding piece(s))")
+        return plan, rep
+    if input_ok and f3 > before + LENGTH_TOL_M:
+        rep.outcome, rep.reason = "kept", f"the solution is longer than the input ({f3:.6g} > {before:.6g} m)"
+        return plan, rep
+    rep.outcome, rep.after = "applied", f3
+    if not input_ok:
+        rep.reason = "the input route collided; repaired" + (f" (f3 rose by {f3 - before:.4g} m)"
+                                                            if f3 > before else "")
+    return cand, rep

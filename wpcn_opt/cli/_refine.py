@@ -1,0 +1,89 @@
+"""Refinement commands: ``refine`` and ``verify`` (the ``refine`` package, DESIGN.md 7).
+
+Exit codes: ``verify`` 0 when the route is collision-free, 1 when it collides; ``refine`` 0 when a refined plan
+was written, 1 when refine refused (the report is printed, nothing is written); both 2 for bad input.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from .._jsonio import dumps
+from ._common import add_output, load_plan
+
+
+def register(sub) -> None:
+    p = sub.add_parser("refine", help="power program, waypoint NLP and FCL verification of a plan",
+                       description="Refine a plan: exact f2-optimal powers (cvxpy/Clarabel), the shortest verified "
+                                   "route through its hover points (CasADi/IPOPT), optionally a hover-point NLP; "
+                                   "the result is never worse on f1, f2, f3 and is verified collision-free with "
+                                   "python-fcl.  Prints the report.")
+    p.add_argument("plan", help="plan file (wpcn-plan JSON)")
+    p.add_argument("--no-powers", action="store_true", help="keep the input powers")
+    p.add_argument("--no-waypoints", action="store_true", help="keep the input waypoints")
+    p.add_argument("--hover", action="store_true", help="also run the hover-point NLP (moves hover points)")
+    p.add_argument("--margin", type=float, default=None, metavar="M",
+                   help="clearance above the terrain in m (default and minimum: the scenario's clearance_m)")
+    p.add_argument("--max-iter", type=int, default=500, help="IPOPT iteration limit per solve (default 500)")
+    p.add_argument("--json", action="store_true", help="print the report as JSON instead of a table")
+    p.add_argument("--report", metavar="FILE", help="also write the report as JSON to FILE")
+    add_output(p, required=True, help_text="output plan file")
+    p.set_defaults(handler=_refine)
+
+    p = sub.add_parser("verify", help="FCL collision check of a plan's route (exit 0 only when collision-free)",
+                       description="Check that every flown piece stays at least the margin above the terrain "
+                                   "(python-fcl capsules against a heightfield mesh, exact check of flagged "
+                                   "pieces).  Exit 0 when collision-free, 1 when it collides, 2 for bad input.")
+    p.add_argument("plan", help="plan file (wpcn-plan JSON)")
+    p.add_argument("--margin", type=float, default=None, metavar="M",
+                   help="clearance in m (default: the scenario's clearance_m)")
+    p.add_argument("--resolution", type=float, default=None, metavar="R",
+                   help="mesh spacing in m (default: sized so the mesh error is at most 0.05 m)")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(handler=_verify)
+
+
+def _refine(args) -> int:
+    from refine import RefineRefused, refine
+
+    plan = load_plan(args.plan)
+    try:
+        out, report = refine(plan, powers=not args.no_powers, waypoints=not args.no_waypoints, hover=args.hover,
+                             margin_m=args.margin, max_iter=args.max_iter)
+    except RefineRefused as exc:
+        _print_report(exc.report, args)
+        print(f"wpcn-opt: refused: {exc}", file=sys.stderr)
+        return 1
+    out.save(args.output)
+    _print_report(report, args)
+    if not args.json:
+        print(f"-> {args.output}")
+    return 0
+
+
+def _print_report(report, args):
+    if args.report:
+        from .._jsonio import write_json_atomic
+        write_json_atomic(args.report, report.to_dict())
+    if args.json:
+        sys.stdout.write(dumps(report.to_dict()) + "\n")
+    else:
+        print(report)
+
+
+def _verify(args) -> int:
+    from refine import verify
+
+    plan = load_plan(args.plan)
+    res = verify(plan, margin_m=args.margin, resolution_m=args.resolution)
+    if args.json:
+        d = res.to_dict()
+        d.pop("segment_clearance_m")
+        sys.stdout.write(dumps(d) + "\n")
+    else:
+        state = "collision-free" if res.ok else "COLLIDES"
+        print(f"{state}: min clearance {res.min_clearance_m:.4g} m (margin {res.margin_m:g} m), "
+              f"{len(res.colliding_segments)} colliding piece(s) of {res.n_segments}"
+              + (f" {res.colliding_segments[:20]}" if res.colliding_segments else "")
+              + f"; mesh {res.resolution_m:.3g} m, error <= {res.mesh_error_m:.3g} m, {res.n_triangles} triangles")
+    return 0 if res.ok else 1
