@@ -1,3 +1,27 @@
-"""UTTOP, the route stage: waypoints between fixed hover points minimising f3."""
+"""UTTOP, the route stage: waypoints between fixed hover points minimising f3 (Eq. 16), collision-free.
 
-__all__: list[str] = []
+- :func:`solve_route` (plan -> :class:`RouteResult`), :data:`ALGORITHMS` ("pso-ngdp", "cs", "de", "fa", "ga",
+  "pso"), :class:`RouteNotFound`;
+- the paper's parts: :func:`pretreat` (Algorithm 3), :func:`escape_obstacles` (Algorithm 5), :class:`PSONGDP`;
+- tour ordering (beyond the paper): :func:`order_tour`, :func:`tour_length`.
+"""
+
+from ._algorithm import RouteAlgorithm, SearchOutcome
+from ._cs import CS
+from ._de import DE
+from ._errors import RouteNotFound
+from ._escape import escape_obstacles, max_escape_rounds
+from ._fa import FA
+from ._ga import GA
+from ._pretreatment import Slabs, pretreat, slab_index
+from ._problem import RouteProblem, normal_start
+from ._pso import PSO
+from ._pso_ngdp import PSONGDP
+from ._repair import finalize_route, route_clearance
+from ._solve import ALGORITHMS, RouteResult, make_algorithm, route_hover_points, solve_route
+from ._tour import ORDER_METHODS, order_tour, tour_length, tsp_tour
+
+__all__ = ["solve_route", "route_hover_points", "RouteResult", "ALGORITHMS", "make_algorithm", "RouteNotFound",
+           "RouteProblem", "RouteAlgorithm", "SearchOutcome", "PSONGDP", "PSO", "DE", "GA", "CS", "FA",
+           "pretreat", "Slabs", "slab_index", "normal_start", "escape_obstacles", "max_escape_rounds",
+           "finalize_route", "route_clearance", "order_tour", "tsp_tour", "tour_length", "ORDER_METHODS"]

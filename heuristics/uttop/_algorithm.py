@@ -1,0 +1,137 @@
+"""Base of every UTTOP search: bookkeeping in :meth:`RouteAlgorithm.solve`, the method in ``_setup``/``_step``.
+
+A subclass sets ``name``, lists its constructor parameters in ``_params`` as ``name: (default, validator)``
+and implements ``_setup(problem, rng)`` and ``_step(problem, rng, it)``; both must keep ``self.best_x``
+(M, K, 3) and ``self.best_cost`` (the summed per-segment cost of ``best_x``) current.  ``solve`` records the
+best cost after the start and after every iteration (``iterations + 1`` values).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from wpcn_opt import ValidationError
+from wpcn_opt._validation import check_bool, check_choice, check_int, check_real
+
+__all__ = ["RouteAlgorithm", "SearchOutcome", "COMMON_PARAMS", "real", "integer", "choice", "boolean"]
+
+
+def COMMON_PARAMS():
+    """Parameters every comparison algorithm shares with PSO-NGDP's constraint handling (docs/uttop.md)."""
+    return {
+        "init": ("uniform", choice("uniform", "normal")),   # textbook random start, or Eq. 17
+        "c3": (100.0, real(0.0, lo_open=True)),             # Eq. 17 noise divisor when init="normal"
+        "c4": (1.0, real(0.0, lo_open=True)),               # escape altitude step, m (Algorithm 5)
+        "v_escape": (5.0, real(0.0, lo_open=True)),         # pursuit step bound in the escape, m (Eq. 22)
+    }
+
+
+def real(lo=None, hi=None, lo_open=False, hi_open=False):
+    return lambda v, name, owner: check_real(v, name, owner=owner, lo=lo, hi=hi, lo_open=lo_open, hi_open=hi_open)
+
+
+def integer(lo=None, hi=None):
+    return lambda v, name, owner: check_int(v, name, owner=owner, lo=lo, hi=hi)
+
+
+def boolean():
+    return lambda v, name, owner: check_bool(v, name, owner=owner)
+
+
+def choice(*options):
+    return lambda v, name, owner: check_choice(v, name, options, owner=owner)
+
+
+@dataclass(frozen=True)
+class SearchOutcome:
+    best_x: np.ndarray         #: (M, K, 3) best waypoints found (before the final dense repair)
+    best_cost: float           #: its search cost (f3 + penalty), m
+    history: np.ndarray        #: (iterations + 1,) best search cost after the start and after each iteration
+    n_evaluations: int         #: routes evaluated
+
+
+class RouteAlgorithm:
+    """Population search over waypoints; see the module docstring."""
+
+    name = "base"
+    _params: dict = {}
+
+    def __init__(self, *, pop_size: int = 50, iterations: int = 300, **params):
+        owner = type(self).__name__
+        self.pop_size = check_int(pop_size, "pop_size", owner=owner, lo=4, hi=100_000)
+        self.iterations = check_int(iterations, "iterations", owner=owner, lo=0, hi=10_000_000)
+        unknown = sorted(set(params) - set(self._params))
+        if unknown:
+            known = ", ".join(sorted(self._params)) or "none"
+            raise ValidationError(f"{owner} got unknown parameter(s) {', '.join(map(repr, unknown))}; "
+                                  f"its parameters are: {known}.")
+        for key, (default, validate) in self._params.items():
+            setattr(self, key, validate(params.get(key, default), key, owner))
+        self._validate()
+
+    def _validate(self):
+        """Cross-parameter checks (hook)."""
+
+    def params(self) -> dict:
+        """Every parameter of this instance, JSON-ready (recorded in the plan's provenance)."""
+        out = {"pop_size": self.pop_size, "iterations": self.iterations}
+        out.update({k: getattr(self, k) for k in self._params})
+        return out
+
+    # ------------------------------------------------------------------ bookkeeping
+    def solve(self, problem, seed, progress: bool = False) -> SearchOutcome:
+        rng = np.random.default_rng(seed)
+        problem.n_evaluations = 0
+        self.best_cost, self.best_x = np.inf, None
+        self._setup(problem, rng)
+        history = np.empty(self.iterations + 1)
+        history[0] = self.best_cost
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+            bar = tqdm(total=self.iterations, desc=f"route {self.name}", unit="it", leave=False)
+        try:
+            for it in range(1, self.iterations + 1):
+                self._step(problem, rng, it)
+                history[it] = self.best_cost
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix_str(f"f3 {self.best_cost:.1f} m", refresh=False)
+        finally:
+            if bar is not None:
+                bar.close()
+        return SearchOutcome(best_x=np.array(self.best_x), best_cost=float(self.best_cost), history=history,
+                             n_evaluations=int(problem.n_evaluations))
+
+    # ------------------------------------------------------------------ helpers for subclasses
+    def _track(self, X, fitness):
+        """Keep the best of population ``X`` with scalar ``fitness`` (P,) if it beats the current best."""
+        i = int(np.argmin(fitness))
+        if fitness[i] < self.best_cost:
+            self.best_cost = float(fitness[i])
+            self.best_x = X[i].copy()
+
+    def _start(self, problem, rng):
+        """Initial population (``init``: "uniform" over the box, or Eq. 17's "normal"), pretreated."""
+        from ._problem import normal_start
+        if self.init == "normal":
+            return normal_start(problem, rng, self.pop_size, self.c3)
+        return problem.uniform(rng, self.pop_size)
+
+    def _handle(self, problem, X, reference, rng):
+        """The shared constraint handling on new positions ``X``, in place: pretreatment and box (Algorithm 3),
+        then obstacle escape (Algorithm 5) pursuing the best so far from ``reference`` (the individual's own
+        best, or its parent)."""
+        from ._escape import escape_obstacles
+        problem.repair(X)
+        gbest = self.best_x if self.best_x is not None else X[0]
+        escape_obstacles(problem, X, reference, gbest, self.v_escape, rng, c4_m=self.c4)
+        return X
+
+    def _setup(self, problem, rng):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _step(self, problem, rng, it):  # pragma: no cover - abstract
+        raise NotImplementedError

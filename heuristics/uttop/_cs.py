@@ -1,0 +1,53 @@
+"""CS (comparison algorithm): cuckoo search (Yang and Deb 2009) with Mantegna Levy flights (beta = 1.5), step
+scale alpha = 0.01 towards the best nest, greedy replacement and abandonment of a fraction pa = 0.25 of each
+nest's coordinates, as in the authors' reference code; shared encoding, pretreatment and obstacle escape."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._algorithm import COMMON_PARAMS, RouteAlgorithm, real
+
+__all__ = ["CS", "levy_steps"]
+
+
+def levy_steps(rng, shape, beta):
+    """Mantegna's algorithm for Levy-stable steps of index ``beta``."""
+    sigma = (math.gamma(1 + beta) * math.sin(math.pi * beta / 2)
+             / (math.gamma((1 + beta) / 2) * beta * 2 ** ((beta - 1) / 2))) ** (1 / beta)
+    return rng.normal(0.0, sigma, shape) / np.abs(rng.normal(0.0, 1.0, shape)) ** (1 / beta)
+
+
+class CS(RouteAlgorithm):
+    name = "cs"
+    _params = {
+        **COMMON_PARAMS(),
+        "pa": (0.25, real(0.0, 1.0)),         # discovery rate of alien eggs
+        "alpha": (0.01, real(0.0, lo_open=True)),
+        "beta": (1.5, real(1.0, 2.0, lo_open=True)),
+    }
+
+    def _setup(self, problem, rng):
+        self.X = self._start(problem, rng)
+        self.f_x = problem.evaluate(self.X)[0].sum(1)
+        self._track(self.X, self.f_x)
+
+    def _greedy(self, problem, new):
+        f = problem.evaluate(new)[0].sum(1)
+        better = f <= self.f_x
+        self.X = np.where(better[:, None, None, None], new, self.X)
+        self.f_x = np.where(better, f, self.f_x)
+        self._track(self.X, self.f_x)
+
+    def _step(self, problem, rng, it):
+        X = self.X
+        step = self.alpha * levy_steps(rng, X.shape, self.beta) * (X - self.best_x[None])
+        new = self._handle(problem, X + step * rng.normal(size=X.shape), X, rng)
+        self._greedy(problem, new)
+        X = self.X
+        found = rng.random(X.shape) > self.pa
+        n = self.pop_size
+        new = X + rng.random(X.shape) * (X[rng.permutation(n)] - X[rng.permutation(n)]) * found
+        self._greedy(problem, self._handle(problem, new, X, rng))

@@ -1,0 +1,54 @@
+"""FA (comparison algorithm): the firefly algorithm (Yang 2008): each firefly moves towards every brighter one
+with attractiveness ``beta0 exp(-gamma r^2)`` plus a uniform random step ``alpha (rand - 1/2) * range`` whose
+scale shrinks by ``alpha_damping`` each iteration; shared encoding, pretreatment and obstacle escape.
+
+``r`` is the root-mean-square coordinate distance between two routes (m), so ``gamma`` (1/m^2) does not depend
+on M and K; ``gamma = 1 / 10^2`` makes routes 10 m apart attract with beta0 / e.  Moves towards brighter
+fireflies are applied in brightness order, vectorized over the attracted fireflies; the brightest takes a
+random step only."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._algorithm import COMMON_PARAMS, RouteAlgorithm, real
+
+__all__ = ["FA"]
+
+
+class FA(RouteAlgorithm):
+    name = "fa"
+    _params = {
+        **COMMON_PARAMS(),
+        "alpha": (0.2, real(0.0)),
+        "alpha_damping": (0.97, real(0.0, 1.0)),
+        "beta0": (1.0, real(0.0)),
+        "gamma": (0.01, real(0.0)),
+    }
+
+    def _setup(self, problem, rng):
+        self.X = self._start(problem, rng)
+        self.f_x = problem.evaluate(self.X)[0].sum(1)
+        self.scale = problem.hi - problem.lo
+        self._track(self.X, self.f_x)
+
+    def _step(self, problem, rng, it):
+        X = self.X.copy()
+        alpha = self.alpha * self.alpha_damping ** it
+        order = np.argsort(self.f_x)
+        f = self.f_x
+        for j in order:                               # brightest first
+            movers = np.flatnonzero(f > f[j])
+            if movers.size == 0:
+                continue
+            diff = X[j][None] - X[movers]
+            r2 = (diff * diff).reshape(movers.size, -1).mean(1)
+            beta = self.beta0 * np.exp(-self.gamma * r2)
+            X[movers] += beta[:, None, None, None] * diff \
+                + alpha * (rng.random(diff.shape) - 0.5) * self.scale
+        best = order[0]
+        X[best] += alpha * (rng.random(X[best].shape) - 0.5) * self.scale
+        X = self._handle(problem, X, self.X, rng)
+        self.f_x = problem.evaluate(X)[0].sum(1)
+        self.X = X
+        self._track(X, self.f_x)

@@ -1,0 +1,256 @@
+"""The UTTOP search problem: fixed hover points, K waypoints per segment, f3 (Eq. 16) plus a clearance penalty.
+
+Encoding (shared by every algorithm): a population ``X`` of shape ``(P, M, K, 3)``; ``X[p, j, k]`` is waypoint
+``w_j^{k+1}`` of segment j, which flies ``q_j -> w_j^1 .. w_j^K -> q_{j+1}`` (``q_{M+1} = q_1``).
+
+With the hover points fixed, f3 is a sum of independent per-segment lengths, so :meth:`RouteProblem.evaluate`
+returns a ``(P, M)`` cost table; an algorithm's scalar fitness is its row sum.
+
+Cost of segment j = its length ``L_j`` + ``penalty_per_m2 * D_j``, where ``D_j`` (m^2) is the integral over the
+segment's flown pieces of the clearance deficit ``max(0, search_margin - (z - Ob))``, sampled every
+``search_spacing_m`` at most (the hover point itself is not sampled: it is fixed and checked once).  During search
+the terrain is read from a bilinear grid of ``Ob``.  The search margin is ``clearance_m`` plus a proven bound on
+the two approximation errors (grid interpolation and the gap between samples, both from the terrain's curvature
+bound) plus ``search_buffer_m``, so a route with zero deficit clears ``clearance_m`` analytically up to the
+hover-point ends; the dense analytic check of ``_repair.py`` is the final word.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from wpcn_opt import Plan
+from wpcn_opt._validation import check_int, check_real
+
+from ._errors import RouteNotFound
+from ._pretreatment import Slabs
+
+__all__ = ["RouteProblem", "normal_start", "curvature_bound", "DEFAULT_SEARCH_SPACING_M",
+           "DEFAULT_SEARCH_BUFFER_M", "DEFAULT_PENALTY_PER_M2",
+           "DEFAULT_GRID_SPACING_M"]
+
+#: largest spacing of the clearance samples along a flown piece during search, m
+DEFAULT_SEARCH_SPACING_M = 2.0
+#: extra height above (clearance_m + proven approximation error) asked for during search, m
+DEFAULT_SEARCH_BUFFER_M = 0.05
+#: weight of the clearance deficit integral (m^2) in the search cost, 1/m
+DEFAULT_PENALTY_PER_M2 = 100.0
+#: spacing of the terrain grid used during search, m
+DEFAULT_GRID_SPACING_M = 1.0
+_MAX_SAMPLES_PER_PIECE = 48
+_BLOCK_NODES = 8  # grid nodes per side of a block of the pruning bound
+_LOG2 = np.concatenate([[0], np.floor(np.log2(np.arange(1, 1 << 16))).astype(np.intp)])
+
+_OWNER = "RouteProblem"
+
+
+class _TerrainGrid:
+    """Bilinear interpolation of ``Ob`` on a regular grid over the area (search only)."""
+
+    def __init__(self, terrain, area_x, area_y, spacing_m):
+        nx = max(2, int(math.ceil((area_x[1] - area_x[0]) / spacing_m)) + 1)
+        ny = max(2, int(math.ceil((area_y[1] - area_y[0]) / spacing_m)) + 1)
+        self.x0, self.y0 = float(area_x[0]), float(area_y[0])
+        self.gx = (area_x[1] - area_x[0]) / (nx - 1)
+        self.gy = (area_y[1] - area_y[0]) / (ny - 1)
+        xs = self.x0 + self.gx * np.arange(nx)
+        ys = self.y0 + self.gy * np.arange(ny)
+        values = terrain.height(xs[:, None], ys[None, :])
+        self.values = values.ravel()
+        self.nx, self.ny = nx, ny
+        # block maxima of the node values (the bilinear interpolant over a block never exceeds them) and a 2D
+        # sparse table of their range maxima, so any rectangle of blocks is bounded by 4 lookups
+        b = _BLOCK_NODES
+        nbx, nby = -(-(nx - 1) // b), -(-(ny - 1) // b)
+        pad = np.full((nbx * b + 1, nby * b + 1), -np.inf)
+        pad[:nx, :ny] = values
+        core = pad[:-1, :-1].reshape(nbx, b, nby, b).max(axis=(1, 3))
+        edge_x = pad[b::b, :-1].reshape(nbx, nby, b).max(-1)          # the block's far x edge
+        edge_y = pad[:-1, b::b].reshape(nbx, b, nby).max(1)
+        corner = pad[b::b, b::b]
+        block_max = np.maximum(np.maximum(core, edge_x), np.maximum(edge_y, corner))
+        la, lb = int(np.log2(nbx)) + 1, int(np.log2(nby)) + 1
+        table = np.full((la, lb, nbx, nby), -np.inf)
+        table[0, 0] = block_max
+        for a in range(1, la):
+            h = 1 << (a - 1)
+            table[a, 0, :nbx - h] = np.maximum(table[a - 1, 0, :nbx - h], table[a - 1, 0, h:])
+        for a in range(la):
+            for c in range(1, lb):
+                h = 1 << (c - 1)
+                table[a, c, :, :nby - h] = np.maximum(table[a, c - 1, :, :nby - h], table[a, c - 1, :, h:])
+        self.table = table
+        self.nbx, self.nby = nbx, nby
+        self.block_x, self.block_y = b * self.gx, b * self.gy
+
+    def piece_bound(self, ax, ay, bx, by):
+        """Upper bound of the interpolant along straight pieces from (ax, ay) to (bx, by): the range maximum
+        of the blocks covering each piece's bounding box."""
+        i0 = np.clip(((np.minimum(ax, bx) - self.x0) // self.block_x).astype(np.intp), 0, self.nbx - 1)
+        i1 = np.clip(((np.maximum(ax, bx) - self.x0) // self.block_x).astype(np.intp), 0, self.nbx - 1)
+        k0 = np.clip(((np.minimum(ay, by) - self.y0) // self.block_y).astype(np.intp), 0, self.nby - 1)
+        k1 = np.clip(((np.maximum(ay, by) - self.y0) // self.block_y).astype(np.intp), 0, self.nby - 1)
+        la = _LOG2[i1 - i0 + 1]
+        lb = _LOG2[k1 - k0 + 1]
+        i2 = i1 - (1 << la) + 1
+        k2 = k1 - (1 << lb) + 1
+        t = self.table
+        return np.maximum(np.maximum(t[la, lb, i0, k0], t[la, lb, i2, k0]),
+                          np.maximum(t[la, lb, i0, k2], t[la, lb, i2, k2]))
+
+    def height(self, x, y):
+        """Interpolated Ob at points inside the area (outside it the border cells are extended)."""
+        fx = (np.asarray(x, dtype=float) - self.x0) * (1.0 / self.gx)
+        fy = (np.asarray(y, dtype=float) - self.y0) * (1.0 / self.gy)
+        np.clip(fx, 0.0, self.nx - 1.0, out=fx)
+        np.clip(fy, 0.0, self.ny - 1.0, out=fy)
+        i = np.minimum(fx.astype(np.intp), self.nx - 2)
+        k = np.minimum(fy.astype(np.intp), self.ny - 2)
+        fx -= i
+        fy -= k
+        base = i * self.ny + k
+        v = self.values
+        v00, v01 = v[base], v[base + 1]
+        base += self.ny
+        v10, v11 = v[base], v[base + 1]
+        lo = v00 + fy * (v01 - v00)
+        return lo + fx * ((v10 + fy * (v11 - v10)) - lo)
+
+
+def curvature_bound(terrain) -> float:
+    """An upper bound of every directional second derivative of Ob, 1/m: sum over hills of
+    ``2 h / min(spread)^2`` (the largest |d^2/du^2 exp(-u^2)| is 2, at u = 0)."""
+    obs = terrain.obstacles
+    return float(sum(2.0 * o.height / min(o.spread_x, o.spread_y) ** 2 for o in obs))
+
+
+class RouteProblem:
+    """Waypoint search between the fixed hover points of ``plan`` (see the module docstring)."""
+
+    def __init__(self, plan: Plan, K: int = 10, *, search_spacing_m: float = DEFAULT_SEARCH_SPACING_M,
+                 search_buffer_m: float = DEFAULT_SEARCH_BUFFER_M,
+                 penalty_per_m2: float = DEFAULT_PENALTY_PER_M2, grid_spacing_m: float = DEFAULT_GRID_SPACING_M):
+        if not isinstance(plan, Plan):
+            raise TypeError(f"RouteProblem takes a wpcn_opt.Plan. Got {type(plan).__name__} instead.")
+        self.K = check_int(K, "K", owner=_OWNER, lo=1, hi=1000)
+        self.search_spacing_m = check_real(search_spacing_m, "search_spacing_m", owner=_OWNER, lo=0.05, hi=100.0)
+        self.search_buffer_m = check_real(search_buffer_m, "search_buffer_m", owner=_OWNER, lo=0.0, hi=100.0)
+        self.penalty_per_m2 = check_real(penalty_per_m2, "penalty_per_m2", owner=_OWNER, lo=0.0)
+        grid_spacing_m = check_real(grid_spacing_m, "grid_spacing_m", owner=_OWNER, lo=0.05, hi=100.0)
+        sc = plan.scenario
+        self.plan = plan
+        self.scenario = sc
+        self.terrain = sc.terrain
+        self.Q = np.array(plan.hover_points, dtype=float)
+        self.M = self.Q.shape[0]
+        self.clearance_m = sc.clearance_m
+        self.lo = np.array([sc.area_x_m[0], sc.area_y_m[0], sc.waypoint_altitude_m[0]])
+        self.hi = np.array([sc.area_x_m[1], sc.area_y_m[1], sc.waypoint_altitude_m[1]])
+        self._check_hover_points()
+        self.slabs = Slabs(self.Q, self.K)
+        self.grid = _TerrainGrid(self.terrain, sc.area_x_m, sc.area_y_m, grid_spacing_m)
+        kappa = curvature_bound(self.terrain)
+        #: proven bound of (grid interpolation error + dip between two samples), m
+        self.approximation_error_m = kappa * (self.grid.gx ** 2 + self.grid.gy ** 2) / 8.0 \
+            + kappa * self.search_spacing_m ** 2 / 8.0
+        self.search_margin_m = self.clearance_m + self.approximation_error_m + self.search_buffer_m
+        #: long pieces (early, poor routes) are sampled at most this many times; the error bound above holds for
+        #: pieces up to max_samples_per_piece * search_spacing_m long (the final dense check holds for all)
+        self.max_samples_per_piece = _MAX_SAMPLES_PER_PIECE
+        self.n_evaluations = 0
+
+    # ------------------------------------------------------------------ checks
+    def _check_hover_points(self):
+        q = self.Q
+        c = q[:, 2] - self.terrain.height(q[:, 0], q[:, 1])
+        bad = np.flatnonzero(c < self.clearance_m - 1e-9)
+        if bad.size:
+            j = int(bad[0])
+            raise RouteNotFound(f"Hover point {j} at {q[j].round(3).tolist()} is only {c[j]:.3g} m above the terrain, "
+                                f"below the clearance margin {self.clearance_m:g} m: no collision-free route can "
+                                f"leave it ({bad.size} such hover point(s)).", segment=j, clearance_m=float(c[j]))
+        if np.any(q[:, 2] > self.hi[2] + 1e-9) or np.any(q[:, 2] < self.lo[2] - 1e-9):
+            raise RouteNotFound("A hover point lies outside the waypoint altitude range.")
+
+    # ------------------------------------------------------------------ geometry
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return self.M, self.K, 3
+
+    def straight_waypoints(self) -> np.ndarray:
+        """(M, K, 3): waypoint k of segment j at fraction k/(K+1) along q_j -> q_{j+1} (no noise)."""
+        frac = np.arange(1, self.K + 1) / (self.K + 1)
+        a, b = self.Q, np.roll(self.Q, -1, axis=0)
+        return a[:, None, :] + frac[None, :, None] * (b - a)[:, None, :]
+
+    def clip_box(self, X):
+        """Area and altitude bounds (C5-C7), in place."""
+        np.clip(X, self.lo, self.hi, out=X)
+        return X
+
+    def repair(self, X):
+        """Pretreatment (Algorithm 3) plus the box bounds, in place; returns X."""
+        return self.slabs.project(X, self.lo, self.hi)
+
+    def uniform(self, rng, n) -> np.ndarray:
+        """(n, M, K, 3) uniform over the area and altitude box, then pretreated (textbook random start)."""
+        X = rng.uniform(self.lo, self.hi, size=(n, self.M, self.K, 3))
+        return self.repair(X)
+
+    # ------------------------------------------------------------------ evaluation
+    def waypoint_clearance(self, X) -> np.ndarray:
+        """Search-grid ``z - Ob`` at every waypoint, shape ``X.shape[:-1]``."""
+        return X[..., 2] - self.grid.height(X[..., 0], X[..., 1])
+
+    def evaluate(self, X) -> tuple[np.ndarray, np.ndarray]:
+        """Per-segment ``(cost, length)`` tables of shape ``(P, M)`` for a population ``X`` ``(P, M, K, 3)``."""
+        X = np.asarray(X, dtype=float)
+        P, M, K = X.shape[:3]
+        a = np.broadcast_to(self.Q[None, :, None, :], (P, M, 1, 3))
+        b = np.broadcast_to(np.roll(self.Q, -1, axis=0)[None, :, None, :], (P, M, 1, 3))
+        nodes = np.concatenate([a, X, b], axis=2)                       # (P, M, K+2, 3)
+        d = nodes[:, :, 1:] - nodes[:, :, :-1]                           # (P, M, K+1, 3)
+        piece_len = np.sqrt((d * d).sum(-1))
+        length = piece_len.sum(-1)
+        self.n_evaluations += P
+        if self.penalty_per_m2 == 0.0:
+            return length, length
+        sx, sy, sz = (nodes[:, :, :-1, c].ravel() for c in range(3))
+        ex, ey, ez = (nodes[:, :, 1:, c].ravel() for c in range(3))
+        # only pieces that may come within the search margin of the terrain are sampled
+        live = np.flatnonzero(np.minimum(sz, ez) - self.search_margin_m < self.grid.piece_bound(sx, sy, ex, ey))
+        violation = np.zeros(P * M * (K + 1))
+        if live.size:
+            plen = piece_len.ravel()[live]
+            n = np.clip(np.ceil(plen / self.search_spacing_m), 1, self.max_samples_per_piece).astype(np.intp)
+            seg = np.repeat(np.arange(live.size), n)
+            first = np.cumsum(n) - n
+            t = (np.arange(seg.size) - first[seg]) / n[seg]
+            x0, y0, z0 = sx[live], sy[live], sz[live]
+            x = x0[seg] + t * (ex[live] - x0)[seg]
+            y = y0[seg] + t * (ey[live] - y0)[seg]
+            z = z0[seg] + t * (ez[live] - z0)[seg]
+            deficit = self.search_margin_m - (z - self.grid.height(x, y))
+            np.maximum(deficit, 0.0, out=deficit)
+            deficit[first[live % (K + 1) == 0]] = 0.0                    # the hover point q_j itself
+            violation[live] = np.bincount(seg, weights=deficit, minlength=live.size) * (plen / n)
+        violation = violation.reshape(P, M, K + 1).sum(-1)
+        return length + self.penalty_per_m2 * violation, length
+
+
+def normal_start(problem: RouteProblem, rng, n: int, c3: float) -> np.ndarray:
+    """Normal-distribution initialisation (Eq. 17, as read in DESIGN.md 4), then pretreated.
+
+    Waypoint k (1-based) of segment j starts at fraction k/(K+1) along q_j -> q_{j+1} plus
+    ``randn * A_max / C3`` per axis, where ``randn ~ N(0, X_max / 100)`` (the paper's CN(0, X_max/100), read as a
+    real normal of variance X_max/100 with X_max the area's x extent in m) and ``A_max`` is the area's x or y
+    extent or Zmax.  With the paper's 500 m area, Zmax = 30 m and C3 = 100 the noise has standard deviation
+    11.2 m in x and y and 0.67 m in z.
+    """
+    extent_x = problem.hi[0] - problem.lo[0]
+    scale = np.array([extent_x, problem.hi[1] - problem.lo[1], problem.hi[2]]) / c3
+    randn = rng.normal(0.0, np.sqrt(extent_x / 100.0), size=(n, problem.M, problem.K, 3))
+    X = problem.straight_waypoints()[None] + randn * scale
+    return problem.repair(X)

@@ -1,0 +1,156 @@
+"""Final verification and repair of a searched route against the analytic terrain (never an unsafe plan).
+
+Every flown piece is sampled every ``spacing_m`` (0.25 m, the core's dense clearance report) against the
+analytic ``Ob``; the route is returned only if every piece clears the scenario's ``clearance_m``.  A piece that
+does not is repaired, in three stages, each checked densely again:
+
+1. lift: raise the piece's movable ends (waypoints; hover points are fixed) just enough to lift the worst
+   sample above the margin (+ ``repair_buffer_m``).  Raising an end raises every point of both pieces that meet
+   there, so lifting never lowers any clearance;
+2. vertical departure/arrival: a piece that leaves or reaches a hover point and still collides (a hover point on
+   a hill slope) gets its waypoint moved straight above the hover point, so the UAV climbs vertically from it
+   (a vertical piece keeps the hover point's own clearance), then lifting again;
+3. climb-cruise-descend: the segment is replaced by a vertical climb above q_j, a level flight at the least
+   altitude clearing the terrain under the straight line, and a vertical descent onto q_{j+1} (needs K >= 2).
+
+If a segment still collides (an obstacle taller than Zmax - clearance_m across its line, K = 1) ``RouteNotFound``
+is raised naming the segment and the clearance reached.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wpcn_opt import segment_clearance_m
+
+from ._errors import RouteNotFound
+
+__all__ = ["finalize_route", "route_clearance", "DEFAULT_REPAIR_BUFFER_M", "VERIFY_SPACING_M"]
+
+#: height added above clearance_m when a repair lifts a waypoint, m
+DEFAULT_REPAIR_BUFFER_M = 0.02
+#: dense verification spacing, m (the core's DEFAULT_SAMPLE_SPACING_M)
+VERIFY_SPACING_M = 0.25
+_LIFT_ROUNDS = 60
+
+
+def _nodes(Q, W):
+    return np.concatenate([Q[:, None, :], W, np.roll(Q, -1, axis=0)[:, None, :]], axis=1)   # (M, K+2, 3)
+
+
+def route_clearance(terrain, Q, W, spacing_m=VERIFY_SPACING_M) -> np.ndarray:
+    """(M, K+1) least ``z - Ob`` along every flown piece, sampled at most ``spacing_m`` apart."""
+    n = _nodes(Q, W)
+    return segment_clearance_m(terrain, n[:, :-1], n[:, 1:], spacing_m)
+
+
+def _samples(terrain, a, b, spacing_m):
+    length = float(np.linalg.norm(b - a))
+    t = np.linspace(0.0, 1.0, int(np.ceil(length / spacing_m)) + 1)
+    p = a + t[:, None] * (b - a)
+    return t, p[:, 2] - terrain.height(p[:, 0], p[:, 1])
+
+
+def _lift(terrain, Q, W, margin, target, zmax, spacing_m):
+    K = W.shape[1]
+    for _ in range(_LIFT_ROUNDS):
+        cl = route_clearance(terrain, Q, W, spacing_m)
+        bad = np.argwhere(cl < margin)
+        if bad.size == 0:
+            return W, cl
+        moved = False
+        nodes = _nodes(Q, W)
+        for j, i in bad:
+            t, c = _samples(terrain, nodes[j, i], nodes[j, i + 1], spacing_m)
+            need = target - c
+            hit = need > 0
+            t, need = t[hit], need[hit]
+            start_free, end_free = i >= 1, i + 1 <= K
+            if start_free and end_free:
+                da = db = need.max()
+            elif start_free:
+                da, db = (need / np.maximum(1.0 - t, 1e-3)).max(), 0.0
+            elif end_free:
+                da, db = 0.0, (need / np.maximum(t, 1e-3)).max()
+            else:
+                continue
+            for node, delta in ((i, da), (i + 1, db)):
+                if delta > 0 and 1 <= node <= K:
+                    new = min(W[j, node - 1, 2] + delta, zmax)
+                    moved |= new > W[j, node - 1, 2] + 1e-12
+                    W[j, node - 1, 2] = new
+        if not moved:
+            break
+    return W, route_clearance(terrain, Q, W, spacing_m)
+
+
+def _cruise(terrain, Q, W, j, slabs, clearance, buffer, zmax, spacing_m):
+    K = W.shape[1]
+    a, b = Q[j], Q[(j + 1) % Q.shape[0]]
+    flat_a, flat_b = a.copy(), b.copy()
+    flat_a[2] = flat_b[2] = 0.0
+    t, c = _samples(terrain, flat_a, flat_b, spacing_m)       # c = -Ob along the line
+    z = max(float((-c).max()) + clearance + buffer, a[2], b[2])
+    if K < 2 or z > zmax + 1e-9:
+        return False
+    frac = np.empty(K)
+    frac[0], frac[-1] = 0.0, 1.0
+    if K > 2:
+        lo, hi = slabs.t_lo[j, 1:-1], slabs.t_hi[j, 1:-1]
+        length = max(slabs.length[j], 1e-12)
+        frac[1:-1] = 0.5 * (lo + hi) / length if slabs.active[j] else np.linspace(0, 1, K)[1:-1]
+    W[j, :, :2] = a[:2] + frac[:, None] * (b[:2] - a[:2])
+    W[j, :, 2] = z
+    return True
+
+
+def finalize_route(problem, W, *, repair_buffer_m: float = DEFAULT_REPAIR_BUFFER_M,
+                   spacing_m: float = VERIFY_SPACING_M) -> tuple[np.ndarray, dict]:
+    """The route ``W`` (M, K, 3) verified (and repaired if needed) against the analytic terrain.
+
+    Returns ``(W, report)`` with ``report`` = {"repaired_pieces", "stages", "min_clearance_m"}; raises
+    ``RouteNotFound`` if some segment cannot be made to clear ``clearance_m``.
+    """
+    terrain, Q = problem.terrain, problem.Q
+    clearance = problem.clearance_m
+    zmax = problem.hi[2]
+    W = np.array(W, dtype=float)
+    target = clearance + repair_buffer_m
+    cl = route_clearance(terrain, Q, W, spacing_m)
+    report = {"repaired_pieces": int((cl < clearance).sum()), "stages": []}
+    if (cl < clearance).any():
+        report["stages"].append("lift")
+        W, cl = _lift(terrain, Q, W, clearance, target, zmax, spacing_m)
+    K = W.shape[1]
+    bad_j = np.flatnonzero((cl < clearance).any(1))
+    if bad_j.size:
+        report["stages"].append("vertical")
+        for j in bad_j:
+            nxt = (j + 1) % Q.shape[0]
+            if cl[j, 0] < clearance:
+                W[j, 0, :2] = Q[j, :2]
+                W[j, 0, 2] = max(W[j, 0, 2], Q[j, 2])
+            if cl[j, K] < clearance:
+                W[j, K - 1, :2] = Q[nxt, :2]
+                W[j, K - 1, 2] = max(W[j, K - 1, 2], Q[nxt, 2])
+        W, cl = _lift(terrain, Q, W, clearance, target, zmax, spacing_m)
+    bad_j = np.flatnonzero((cl < clearance).any(1))
+    if bad_j.size:
+        report["stages"].append("cruise")
+        for j in bad_j:
+            if not _cruise(terrain, Q, W, j, problem.slabs, clearance, repair_buffer_m, zmax, spacing_m):
+                raise RouteNotFound(
+                    f"No collision-free route found for segment {j} (hover point {j} -> "
+                    f"{(j + 1) % Q.shape[0]}): its best route comes {float(cl[j].min()):.3g} m from the terrain, "
+                    f"below the clearance margin {clearance:g} m, and the terrain under the straight line is "
+                    f"higher than Zmax - clearance_m = {zmax - clearance:g} m or K < 2.",
+                    segment=int(j), clearance_m=float(cl[j].min()))
+        cl = route_clearance(terrain, Q, W, spacing_m)
+    worst = np.unravel_index(int(np.argmin(cl)), cl.shape)
+    if cl[worst] < clearance:
+        j = int(worst[0])
+        raise RouteNotFound(f"No collision-free route found for segment {j}: it comes {float(cl[worst]):.3g} m "
+                            f"from the terrain, below the clearance margin {clearance:g} m.",
+                            segment=j, clearance_m=float(cl[worst]))
+    report["min_clearance_m"] = float(cl.min())
+    return W, report

@@ -1,0 +1,136 @@
+"""``solve_route``: the UTTOP stage's one entry point (order the tour, search waypoints, verify, return a Plan)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from wpcn_opt import Plan, ValidationError
+from wpcn_opt._validation import check_array, check_bool, check_choice, check_int
+
+from ._cs import CS
+from ._de import DE
+from ._fa import FA
+from ._ga import GA
+from ._problem import RouteProblem
+from ._pso import PSO
+from ._pso_ngdp import PSONGDP
+from ._repair import finalize_route
+from ._tour import ORDER_METHODS, order_tour, tour_length
+
+__all__ = ["ALGORITHMS", "RouteResult", "solve_route", "route_hover_points", "make_algorithm"]
+
+#: every UTTOP search by name: the paper's PSO-NGDP and its comparison algorithms
+ALGORITHMS = {"pso-ngdp": PSONGDP, "cs": CS, "de": DE, "fa": FA, "ga": GA, "pso": PSO}
+
+_OWNER = "solve_route"
+
+
+@dataclass(frozen=True)
+class RouteResult:
+    """What :func:`solve_route` returns."""
+
+    plan: Plan                    #: the new plan: hover points in flight order, waypoints (M, K, 3)
+    history_f3: np.ndarray        #: (iterations + 1,) best search cost, m, after the start and each iteration
+    seconds: float                #: wall time of this call (ordering, search, verification), s
+    f3: float                     #: route length of ``plan``, m (after verification/repair)
+    f3_as_is: float | None        #: the same search in the input order (= f3 when order="as-is"), m
+    straight_f3: float            #: straight-line tour in the flown order (a lower bound of f3), m
+    straight_f3_as_is: float      #: straight-line tour in the input order, m
+    permutation: np.ndarray       #: flight order as indices into the input hover points
+    min_clearance_m: float        #: least height above the terrain along the whole route (dense), m
+    n_evaluations: int            #: routes evaluated by the search
+    repair: dict                  #: what the final verification had to repair
+
+    @property
+    def ratio(self) -> float:
+        """f3 / straight-line tour of the flown order (>= 1)."""
+        return self.f3 / self.straight_f3 if self.straight_f3 > 0 else 1.0
+
+
+def make_algorithm(algorithm: str, *, pop_size: int = 50, iterations: int = 300, options: dict | None = None):
+    """An instance of ``ALGORITHMS[algorithm]`` with validated parameters."""
+    check_choice(algorithm, "algorithm", tuple(ALGORITHMS), owner=_OWNER)
+    if options is not None and not isinstance(options, dict):
+        raise ValidationError(f"The 'options' parameter of {_OWNER} must be a dict of algorithm parameters. "
+                              f"Got {type(options).__name__} instead.")
+    return ALGORITHMS[algorithm](pop_size=pop_size, iterations=iterations, **(options or {}))
+
+
+def _reordered(plan: Plan, perm) -> Plan:
+    return plan.replace(hover_points=plan.hover_points[perm], charging_power_w=plan.charging_power_w[perm],
+                        waypoints=None)
+
+
+def solve_route(plan: Plan, *, K: int = 10, algorithm: str = "pso-ngdp", pop_size: int = 50,
+                iterations: int = 300, seed: int = 0, order: str = "as-is", progress: bool = False,
+                options: dict | None = None, report_as_is: bool = True, problem_options: dict | None = None
+                ) -> RouteResult:
+    """Waypoints for the hover points of ``plan`` minimising f3 (Eq. 16), collision-free.
+
+    ``order``: "as-is" flies the hover points in the plan's order; "tsp" first reorders them (and their
+    charging powers) along the shortest straight-line tour.  ``options`` are the algorithm's own parameters
+    (see ``ALGORITHMS[name]._params``), ``problem_options`` those of :class:`RouteProblem`.  With order="tsp"
+    and ``report_as_is`` the same search is also run in the input order to report ``f3_as_is``.
+
+    Raises ``RouteNotFound`` (a ``WpcnError``) if no route clearing ``scenario.clearance_m`` along every flown
+    piece is found; ``ValidationError`` for bad parameters.
+    """
+    t0 = time.perf_counter()
+    if not isinstance(plan, Plan):
+        raise ValidationError(f"solve_route takes a wpcn_opt.Plan. Got {type(plan).__name__} instead.")
+    K = check_int(K, "K", owner=_OWNER, lo=1, hi=1000)
+    seed = check_int(seed, "seed", owner=_OWNER, lo=0)
+    check_choice(order, "order", ORDER_METHODS, owner=_OWNER)
+    progress = check_bool(progress, "progress", owner=_OWNER)
+    report_as_is = check_bool(report_as_is, "report_as_is", owner=_OWNER)
+    alg = make_algorithm(algorithm, pop_size=pop_size, iterations=iterations, options=options)
+    if problem_options is not None and not isinstance(problem_options, dict):
+        raise ValidationError(f"The 'problem_options' parameter of {_OWNER} must be a dict. "
+                              f"Got {type(problem_options).__name__} instead.")
+
+    perm = order_tour(plan.hover_points, order)
+    base = _reordered(plan, perm)
+    problem = RouteProblem(base, K, **(problem_options or {}))
+    outcome = alg.solve(problem, seed, progress=progress)
+    W, repair = finalize_route(problem, outcome.best_x)
+    f3 = float(tour_length_m_of(base.hover_points, W))
+    seconds = time.perf_counter() - t0
+    straight = tour_length(base.hover_points)
+    straight_as_is = tour_length(plan.hover_points)
+    identity = bool(np.array_equal(perm, np.arange(perm.size)))
+    f3_as_is = f3 if identity else None
+    if f3_as_is is None and report_as_is:
+        f3_as_is = solve_route(plan, K=K, algorithm=algorithm, pop_size=pop_size, iterations=iterations, seed=seed,
+                               order="as-is", options=options, problem_options=problem_options).f3
+    route = {"algorithm": algorithm, "seed": seed, "K": K, "pop_size": alg.pop_size, "iterations": alg.iterations,
+             "order": order, "permutation": perm.tolist(), "seconds": seconds, "f3": f3,
+             "search_f3": float(outcome.best_cost), "straight_f3": straight, "n_evaluations": outcome.n_evaluations,
+             "min_clearance_m": repair["min_clearance_m"], "repair_stages": repair["stages"],
+             "params": alg.params()}
+    prov = dict(plan.provenance)
+    prov["route"] = route
+    new_plan = base.replace(waypoints=W, provenance=prov)
+    return RouteResult(plan=new_plan, history_f3=outcome.history, seconds=seconds, f3=f3, f3_as_is=f3_as_is,
+                       straight_f3=straight, straight_f3_as_is=straight_as_is, permutation=perm,
+                       min_clearance_m=repair["min_clearance_m"], n_evaluations=outcome.n_evaluations,
+                       repair=repair)
+
+
+def tour_length_m_of(Q, W) -> float:
+    from wpcn_opt import tour_length_m
+    return float(tour_length_m(Q, W))
+
+
+def route_hover_points(scenario, hover_points, *, charging_power_w=None, device_power_w=None,
+                       coverage_mode: str = "distinct", **kwargs) -> RouteResult:
+    """:func:`solve_route` for bare hover points (M, 3) of ``scenario``; powers default to their maxima."""
+    m = scenario.n_hover_points
+    q = check_array(hover_points, "hover_points", owner="route_hover_points", shape=(m, 3))
+    pc = np.full(m, scenario.power.charging_w[1]) if charging_power_w is None else charging_power_w
+    pt = np.full(scenario.n_devices, scenario.power.device_w[1]) if device_power_w is None else device_power_w
+    plan = Plan(scenario=scenario, hover_points=q, charging_power_w=pc, device_power_w=pt,
+                coverage_mode=coverage_mode, provenance={"algorithm": "given"})
+    return solve_route(plan, **kwargs)

@@ -1,0 +1,223 @@
+"""Tour ordering (beyond the paper): the order in which the hover points are flown.
+
+The paper flies the hover points in the order its GA left them.  The straight-line closed tour through them
+(``tour_length(Q)``, f3 with no waypoints) is a lower bound of f3 for that order, so ordering the tour as a
+travelling-salesman problem on 3D distances before the waypoint search shortens the route by about what it
+shortens that bound.
+
+``order_tour(Q, "tsp")`` is exact: Held-Karp dynamic programming for M <= 12, and beyond it an integer program
+(degree constraints plus Dantzig-Fulkerson-Johnson subtour cuts added until the solution is one tour) solved
+by HiGHS through ``scipy.optimize.milp``.  Should HiGHS fail or hit its time limit, the best of 2-opt + Or-opt
+local searches from nearest-neighbour starts is returned instead (a local optimum, flagged by ``exact=False``
+in :func:`tsp_tour`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wpcn_opt._validation import check_array, check_choice, check_real
+
+__all__ = ["order_tour", "tsp_tour", "tour_length", "ORDER_METHODS", "HELD_KARP_MAX"]
+
+ORDER_METHODS = ("as-is", "tsp")
+#: largest M solved by Held-Karp (2^(M-1) (M-1) states); larger M goes to the integer program
+HELD_KARP_MAX = 12
+
+
+def tour_length(points, order=None) -> float:
+    """Length of the closed straight-line tour through ``points`` (M, d) in ``order`` (default: as given)."""
+    p = np.asarray(points, dtype=float)
+    if order is not None:
+        p = p[np.asarray(order)]
+    return float(np.sqrt(((np.roll(p, -1, axis=0) - p) ** 2).sum(-1)).sum())
+
+
+def _canonical(order) -> np.ndarray:
+    """Rotate to start at 0 and pick the direction with the smaller second element (same tour)."""
+    order = np.asarray(order, dtype=np.intp)
+    order = np.roll(order, -int(np.flatnonzero(order == 0)[0]))
+    if order.size > 2 and order[-1] < order[1]:
+        order = np.concatenate([[0], order[1:][::-1]])
+    return order
+
+
+def _held_karp(d) -> np.ndarray:
+    m = d.shape[0]
+    n = m - 1                                    # nodes 1..m-1 as bits 0..n-1
+    full = 1 << n
+    dp = np.full((full, n), np.inf)
+    parent = np.full((full, n), -1, dtype=np.intp)
+    for j in range(n):
+        dp[1 << j, j] = d[0, j + 1]
+    bits = np.arange(n)
+    for mask in range(1, full):
+        row = dp[mask]
+        if not np.isfinite(row).any():
+            continue
+        outside = bits[(mask >> bits) & 1 == 0]
+        if outside.size == 0:
+            continue
+        # extend from every last node i in mask to every k outside
+        cand = row[:, None] + d[1:, 1:][:, outside]       # (n, |outside|)
+        best_i = np.argmin(cand, axis=0)
+        best = cand[best_i, np.arange(outside.size)]
+        new = mask | (1 << outside)
+        better = best < dp[new, outside]
+        dp[new[better], outside[better]] = best[better]
+        parent[new[better], outside[better]] = best_i[better]
+    total = dp[full - 1] + d[1:, 0]
+    last = int(np.argmin(total))
+    order, mask = [], full - 1
+    while last >= 0:
+        order.append(last + 1)
+        prev = int(parent[mask, last])
+        mask ^= 1 << last
+        last = prev
+    return np.array([0] + order[::-1])
+
+
+def _milp(d, time_limit_s):
+    from scipy.optimize import Bounds, LinearConstraint, milp
+    from scipy.sparse import coo_matrix
+
+    m = d.shape[0]
+    iu, ju = np.triu_indices(m, 1)
+    n_e = iu.size
+    cost = d[iu, ju]
+    rows = np.concatenate([iu, ju])
+    cols = np.concatenate([np.arange(n_e), np.arange(n_e)])
+    degree = coo_matrix((np.ones(2 * n_e), (rows, cols)), shape=(m, n_e)).tocsr()
+    cuts = []
+    for _ in range(500):
+        cons = [LinearConstraint(degree, 2, 2)]
+        if cuts:
+            a = np.array([c[0] for c in cuts])
+            cons.append(LinearConstraint(a, -np.inf, np.array([c[1] for c in cuts])))
+        res = milp(cost, constraints=cons, integrality=np.ones(n_e), bounds=Bounds(0, 1),
+                   options={"time_limit": time_limit_s, "disp": False})
+        if res.status != 0 or res.x is None:
+            return None
+        chosen = res.x > 0.5
+        comps = _components(m, iu[chosen], ju[chosen])
+        if len(comps) == 1:
+            return _edges_to_order(m, iu[chosen], ju[chosen])
+        for comp in comps:
+            inside = np.isin(iu, comp) & np.isin(ju, comp)
+            cuts.append((inside.astype(float), len(comp) - 1))
+    return None
+
+
+def _components(m, a, b):
+    parent = list(range(m))
+
+    def find(x):
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    for x, y in zip(a.tolist(), b.tolist()):
+        parent[find(x)] = find(y)
+    groups = {}
+    for v in range(m):
+        groups.setdefault(find(v), []).append(v)
+    return [np.array(g) for g in groups.values()]
+
+
+def _edges_to_order(m, a, b):
+    adj = [[] for _ in range(m)]
+    for x, y in zip(a.tolist(), b.tolist()):
+        adj[x].append(y)
+        adj[y].append(x)
+    order, prev, cur = [0], -1, 0
+    for _ in range(m - 1):
+        nxt = adj[cur][0] if adj[cur][0] != prev else adj[cur][1]
+        order.append(nxt)
+        prev, cur = cur, nxt
+    return np.array(order)
+
+
+def _length(d, order):
+    return float(d[order, np.roll(order, -1)].sum())
+
+
+def _two_opt_or_opt(d, order):
+    """2-opt and Or-opt (moving runs of 1-3 nodes) to a local optimum; first improvement."""
+    order = list(order)
+    m = len(order)
+    improved = True
+    while improved:
+        improved = False
+        for i in range(m - 1):
+            for j in range(i + 2, m if i > 0 else m - 1):
+                a, b, c, e = order[i], order[i + 1], order[j], order[(j + 1) % m]
+                if d[a, c] + d[b, e] < d[a, b] + d[c, e] - 1e-12:
+                    order[i + 1:j + 1] = order[i + 1:j + 1][::-1]
+                    improved = True
+        for run in (1, 2, 3):
+            for i in range(m):
+                if run >= m - 2:
+                    break
+                seg = [order[(i + t) % m] for t in range(run)]
+                prev, nxt = order[(i - 1) % m], order[(i + run) % m]
+                gain = d[prev, seg[0]] + d[seg[-1], nxt] - d[prev, nxt]
+                rest = [v for v in order if v not in seg]
+                best, best_k, best_rev = 1e-12, None, False
+                for k in range(len(rest)):
+                    u, v = rest[k], rest[(k + 1) % len(rest)]
+                    for rev in (False, True):
+                        s0, s1 = (seg[-1], seg[0]) if rev else (seg[0], seg[-1])
+                        delta = gain - (d[u, s0] + d[s1, v] - d[u, v])
+                        if delta > best:
+                            best, best_k, best_rev = delta, k, rev
+                if best_k is not None:
+                    ins = seg[::-1] if best_rev else seg
+                    order = rest[:best_k + 1] + ins + rest[best_k + 1:]
+                    improved = True
+    return np.array(order)
+
+
+def _local_search(d, starts=8):
+    m = d.shape[0]
+    best = None
+    for s in range(min(starts, m)):
+        order, left = [s], set(range(m)) - {s}
+        while left:
+            cur = order[-1]
+            nxt = min(left, key=lambda v: (d[cur, v], v))
+            order.append(nxt)
+            left.remove(nxt)
+        order = _two_opt_or_opt(d, np.array(order))
+        if best is None or _length(d, order) < _length(d, best) - 1e-12:
+            best = order
+    return best
+
+
+def tsp_tour(points, *, time_limit_s: float = 30.0) -> tuple[np.ndarray, bool]:
+    """(order, exact): a shortest closed tour through ``points`` (M, d) starting at 0, and whether it is proven
+    optimal (False only when the integer program failed and local search stood in)."""
+    p = np.asarray(points, dtype=float)
+    m = p.shape[0]
+    if m <= 3:
+        return np.arange(m), True
+    d = np.sqrt(((p[:, None, :] - p[None, :, :]) ** 2).sum(-1))
+    if m <= HELD_KARP_MAX:
+        return _canonical(_held_karp(d)), True
+    order = _milp(d, time_limit_s)
+    exact = order is not None
+    local = _local_search(d)
+    if order is None or _length(d, local) < _length(d, order) - 1e-9:
+        order = local
+    return _canonical(order), exact
+
+
+def order_tour(hover_points, method: str = "as-is", *, time_limit_s: float = 30.0) -> np.ndarray:
+    """Visiting order of ``hover_points`` (M, 3) as an index permutation starting at 0: ``"as-is"`` keeps the
+    given order, ``"tsp"`` the shortest closed straight-line tour (see the module docstring)."""
+    check_choice(method, "method", ORDER_METHODS, owner="order_tour")
+    q = check_array(hover_points, "hover_points", owner="order_tour", shape=(None, 3))
+    check_real(time_limit_s, "time_limit_s", owner="order_tour", lo=0.0, lo_open=True)
+    if method == "as-is" or q.shape[0] <= 3:
+        return np.arange(q.shape[0])
+    return tsp_tour(q, time_limit_s=time_limit_s)[0]
