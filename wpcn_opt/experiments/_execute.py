@@ -1,0 +1,152 @@
+"""Running one trial, in whatever process it lands on (a local worker, a Dask worker, or in-process).
+
+:func:`run_trial` takes a plain-data payload and returns a plain-data result; it never raises for a failing
+trial (the error and traceback are returned with ``status = "failed"``) and never touches the store.  Stage
+functions are looked up when the trial runs (``heuristics.upaop.solve_hover``, ``heuristics.uttop.solve_route``,
+``refine.refine`` / ``refine.verify``), so an algorithm works here as soon as its package provides it.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+import os
+import platform
+import socket
+import time
+import traceback
+from datetime import datetime, timezone
+
+__all__ = ["run_trial", "library_versions"]
+
+_VERSIONED = ("wpcn-opt", "numpy", "scipy", "scikit-learn", "pymoo", "casadi", "cvxpy", "clarabel", "python-fcl")
+#: search-free hover placements, run with heuristics.upaop.place when solve_hover is not installed
+_PLACEMENTS = ("kmeans", "us", "rs")
+
+
+@functools.lru_cache(maxsize=1)
+def library_versions() -> dict:
+    """Versions of Python and of the libraries that shape the numbers (``None`` for one not installed)."""
+    from importlib import metadata
+    out = {"python": platform.python_version()}
+    for name in _VERSIONED:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def _now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+def _stage(module: str, name: str):
+    """A stage function resolved now; a clear error if the installed package does not provide it yet."""
+    from .._errors import SolverError
+    try:
+        mod = importlib.import_module(module)
+    except ImportError as exc:
+        raise SolverError(f"{module} cannot be imported: {exc}") from None
+    fn = getattr(mod, name, None)
+    if fn is None:
+        raise SolverError(f"{module}.{name} is not available in this installation.")
+    return fn
+
+
+def _summary(plan) -> dict:
+    o = plan.objectives
+    return {"f1": o.f1, "f2": o.f2, "f3": o.f3, "energy_j": plan.energy()["total_j"]}
+
+
+def _scenario(payload):
+    from ._scenarios import build_scenario
+    return build_scenario(payload["definition"]["scenario"], payload.get("scenario_data"))
+
+
+def _hover(payload) -> dict:
+    d = payload["definition"]
+    sc = _scenario(payload)
+    alg, seed, mode, budget = d["algorithm"], d["seed"], d["coverage_mode"], d["budget"]
+    t0 = time.perf_counter()
+    try:
+        solve = _stage("heuristics.upaop", "solve_hover")
+    except Exception:
+        if alg not in _PLACEMENTS:
+            raise
+        solve = None
+    if solve is None:
+        place = _stage("heuristics.upaop", "place")
+        cwms = tems = place(sc, alg, seed=seed, coverage_mode=mode)
+        F = [[-cwms.objectives.f1, cwms.objectives.f2]]
+        seconds = time.perf_counter() - t0
+    else:
+        select = _stage("heuristics.upaop", "select")
+        res = solve(sc, alg, seed=seed, coverage_mode=mode, progress=False, **budget)
+        cwms, tems = select(res, "cwms"), select(res, "tems")
+        F = [[float(a), float(b)] for a, b in res.F]
+        seconds = float(getattr(res, "seconds", time.perf_counter() - t0))
+    metrics = {"cwms": _summary(cwms), "tems": _summary(tems), "front": F, "n_devices": sc.n_devices,
+               "n_hover_points": sc.n_hover_points, "penalty_s": sc.penalty_s}
+    top = metrics["cwms"]
+    return {"f1": top["f1"], "f2": top["f2"], "f3": top["f3"], "energy_j": top["energy_j"], "seconds": seconds,
+            "metrics": metrics, "plans": {"cwms": cwms.to_dict(), "tems": tems.to_dict()}}
+
+
+def _route(payload) -> dict:
+    from .._plan import Plan
+    d = payload["definition"]
+    plan = Plan.from_dict(payload["input_plan"])
+    solve_route = _stage("heuristics.uttop", "solve_route")
+    b = d["budget"]
+    t0 = time.perf_counter()
+    res = solve_route(plan, K=b["n_waypoints"], algorithm=d["algorithm"], pop_size=b["pop_size"],
+                      iterations=b["iterations"], seed=d["seed"], order=d["order"], progress=False)
+    seconds = float(getattr(res, "seconds", time.perf_counter() - t0))
+    out = res.plan
+    s = _summary(out)
+    clearance = out.segment_clearance_m()
+    history = getattr(res, "history_f3", None)
+    metrics = {"input": _summary(plan), "feasible": bool(out.constraint_report()["feasible"]),
+               "min_clearance_m": float(clearance.min()) if clearance.size else None,
+               "history_f3": None if history is None else [float(v) for v in history]}
+    return {**s, "seconds": seconds, "metrics": metrics, "plans": {"route": out.to_dict()}}
+
+
+def _refine(payload) -> dict:
+    from .._plan import Plan
+    d = payload["definition"]
+    plan = Plan.from_dict(payload["input_plan"])
+    refine = _stage("refine", "refine")
+    verify = _stage("refine", "verify")
+    opts = dict(d["options"])
+    t0 = time.perf_counter()
+    new, report = refine(plan, **opts)
+    seconds = time.perf_counter() - t0
+    v = verify(new)
+    metrics = {"heuristic": _summary(plan), "verified": bool(v.ok), "min_clearance_m": float(v.min_clearance_m),
+               "report": report.to_dict() if hasattr(report, "to_dict") else None}
+    return {**_summary(new), "seconds": seconds, "metrics": metrics, "plans": {"refined": new.to_dict()}}
+
+
+_KINDS = {"hover": _hover, "route": _route, "refine": _refine}
+
+
+def run_trial(payload: dict) -> dict:
+    """Run one trial.  ``payload``: ``definition`` (the hashed trial definition), ``key``, and where needed
+    ``scenario_data`` (a file scenario's JSON) and ``input_plan`` (the plan JSON of the trial it depends on).
+
+    Returns ``status`` ("ok" or "failed"), ``f1``, ``f2``, ``f3``, ``energy_j``, ``seconds``, ``metrics``,
+    ``plans`` (role -> plan JSON), ``error``, ``traceback``, ``versions``, ``host``, ``pid`` and times."""
+    started = _now()
+    base = {"key": payload.get("key"), "versions": library_versions(), "host": socket.gethostname(),
+            "pid": os.getpid(), "started_at": started}
+    t0 = time.perf_counter()
+    try:
+        out = _KINDS[payload["definition"]["kind"]](payload)
+        out.update(status="ok", error=None, traceback=None)
+    except Exception as exc:  # a failing trial is a result, not a crash of the run
+        out = {"status": "failed", "error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc(),
+               "f1": None, "f2": None, "f3": None, "energy_j": None, "seconds": None, "metrics": {}, "plans": {}}
+    out.update(base, wall_s=time.perf_counter() - t0, finished_at=_now())
+    return out

@@ -1,0 +1,271 @@
+"""Running an experiment: expand, skip what the store has, spread the rest over workers, store each result.
+
+Backends: in-process (``workers=0``), local worker processes (``concurrent.futures.ProcessPoolExecutor`` with
+the ``forkserver`` start method where available, else ``spawn``; default: one per core), or a Dask
+distributed cluster (``scheduler="tcp://HOST:PORT"``; needs ``pip install "wpcn-opt[dask]"``).  Only this
+(coordinating) process writes the store.  At most ``capacity`` trials are in flight at a time, so a killed run
+loses at most those; a trial whose input trial failed is stored as failed without running.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing as mp
+import os
+import time
+from collections import deque
+from dataclasses import dataclass
+
+from .._errors import SolverError, ValidationError
+from ._definition import Experiment
+from ._execute import library_versions, run_trial
+from ._store import ResultStore
+
+__all__ = ["run_experiment", "RunSummary", "DASK_HINT"]
+
+DASK_HINT = 'the Dask backend needs dask[distributed]: pip install "wpcn-opt[dask]"'
+#: how many times a trial is resubmitted after its local worker process died before it is stored as failed
+MAX_WORKER_DEATHS = 2
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    total: int        #: trials in the experiment
+    skipped: int      #: already in the store
+    ran: int          #: finished in this run (ok + failed)
+    ok: int
+    failed: int
+    remaining: int    #: not run (max_trials reached)
+    seconds: float
+    backend: str
+
+    def __str__(self) -> str:
+        return (f"{self.total} trials: {self.skipped} already stored, {self.ran} run now ({self.ok} ok, "
+                f"{self.failed} failed), {self.remaining} left; {self.seconds:.1f} s on {self.backend}")
+
+
+# ---------------------------------------------------------------------------------------------- backends
+class _InProcess:
+    name = kind = "in-process"
+    capacity = 1
+
+    def submit(self, payload):
+        f = cf.Future()
+        f.set_result(run_trial(payload))
+        return f
+
+    def wait(self, futures):
+        return [f for f in futures if f.done()]
+
+    def close(self, cancel=False, futures=()):
+        pass
+
+
+class _Local:
+    def __init__(self, workers: int):
+        methods = mp.get_all_start_methods()
+        self._ctx = mp.get_context("forkserver" if "forkserver" in methods else "spawn")
+        self.capacity = workers
+        self.kind = "local"
+        self.name = f"{workers} local worker process{'es' if workers > 1 else ''}"
+        self._pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=self._ctx)
+
+    def submit(self, payload):
+        return self._pool.submit(run_trial, payload)
+
+    def wait(self, futures):
+        return cf.wait(futures, return_when=cf.FIRST_COMPLETED)[0]
+
+    def restart(self):
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        self._pool = cf.ProcessPoolExecutor(max_workers=self.capacity, mp_context=self._ctx)
+
+    def close(self, cancel=False, futures=()):
+        self._pool.shutdown(wait=not cancel, cancel_futures=True)
+
+
+class _Dask:
+    def __init__(self, address: str, timeout_s: float):
+        try:
+            import distributed
+        except ImportError:
+            raise ValidationError(DASK_HINT) from None
+        self._distributed = distributed
+        try:
+            self._client = distributed.Client(address, timeout=timeout_s)
+        except (OSError, TimeoutError) as exc:
+            raise ValidationError(f"Cannot reach the Dask scheduler at {address}: {exc}") from None
+        try:
+            if not self._client.nthreads():
+                self._client.wait_for_workers(1, timeout=timeout_s)
+        except (OSError, TimeoutError):
+            self._client.close()
+            raise ValidationError(f"The Dask scheduler at {address} has no workers (waited {timeout_s:g} s).") from None
+        threads = sum(self._client.nthreads().values())
+        self.capacity = 2 * max(1, threads)
+        self.kind = f"dask {address}"
+        self.name = f"Dask at {address} ({len(self._client.nthreads())} workers, {threads} threads)"
+        self._n = 0
+
+    def submit(self, payload):
+        self._n += 1
+        return self._client.submit(run_trial, payload, pure=False, key=f"wpcn-trial-{payload['key'][:16]}-{self._n}")
+
+    def wait(self, futures):
+        return self._distributed.wait(futures, return_when="FIRST_COMPLETED").done
+
+    def close(self, cancel=False, futures=()):
+        try:
+            if cancel and futures:
+                self._client.cancel(list(futures))
+        finally:
+            self._client.close()
+
+
+def _backend(workers, scheduler, timeout_s):
+    if scheduler is not None:
+        return _Dask(scheduler, timeout_s)
+    if workers is None:
+        workers = os.cpu_count() or 1
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
+        raise ValidationError(f"The 'workers' parameter must be an int >= 0 (0: run in this process). "
+                              f"Got {workers!r} instead.")
+    return _InProcess() if workers == 0 else _Local(workers)
+
+
+def _failed(error: str) -> dict:
+    from ._execute import _now
+    return {"status": "failed", "error": error, "traceback": None, "metrics": {}, "plans": {},
+            "versions": library_versions(), "finished_at": _now()}
+
+
+# ---------------------------------------------------------------------------------------------- the run
+def run_experiment(experiment: Experiment, store, *, workers: int | None = None, scheduler: str | None = None,
+                   retry_failed: bool = False, max_trials: int | None = None, progress: bool = False,
+                   connect_timeout_s: float = 30.0) -> RunSummary:
+    """Run every trial of ``experiment`` not yet in ``store`` (a path or an open :class:`ResultStore`).
+
+    ``workers``: local worker processes (default: all cores; 0 runs in this process); ``scheduler``: a Dask
+    scheduler address instead; ``retry_failed``: run stored failed trials again; ``max_trials``: stop after
+    submitting that many trials (the rest stay pending for the next run)."""
+    t_start = time.perf_counter()
+    own = not isinstance(store, ResultStore)
+    store = ResultStore(store) if own else store
+    try:
+        trials = experiment.trials()
+        store.register(experiment, trials)
+        status = store.finished()
+        if retry_failed:
+            status = {k: s for k, s in status.items() if s != "failed"}
+        todo = [t for t in trials if t.key not in status]
+        skipped = len(trials) - len(todo)
+        if max_trials is not None:
+            if isinstance(max_trials, bool) or not isinstance(max_trials, int) or max_trials < 0:
+                raise ValidationError(f"The 'max_trials' parameter must be an int >= 0. Got {max_trials!r} instead.")
+        backend = _backend(workers, scheduler, connect_timeout_s) if todo else _InProcess()
+        counts = {"ok": 0, "failed": 0}
+        bar = None
+        if progress and todo:
+            from tqdm.auto import tqdm
+            bar = tqdm(total=len(todo) if max_trials is None else min(len(todo), max_trials), unit="trial",
+                       desc=experiment.name)
+        submitted = 0
+        deaths: dict[str, int] = {}
+        pending = deque(todo)
+        waiting = {t.key for t in todo}
+        inflight: dict = {}
+        worker = backend.kind
+
+        def finish(t, result):
+            store.record(t, result, plans=experiment.plans, worker=worker)
+            status[t.key] = result["status"]
+            waiting.discard(t.key)
+            counts[result["status"]] += 1
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(ok=counts["ok"], failed=counts["failed"])
+
+        suspects: deque = deque()  # trials in flight when a local worker died, rerun one at a time
+
+        def submit(t) -> bool:
+            nonlocal submitted
+            payload = {"key": t.key, "definition": t.definition}
+            sha = t.definition["scenario"].get("file_sha256")
+            if sha:
+                payload["scenario_data"] = experiment.scenario_files[sha]
+            if t.input_key is not None:
+                s = status.get(t.input_key)
+                if s is None:
+                    if t.input_key in waiting:
+                        return False
+                    s = "failed"
+                if s == "failed":
+                    finish(t, _failed(f"input trial {t.input_key[:12]} failed: "
+                                      f"{store.error(t.input_key) or 'not run'}"))
+                    return True
+                payload["input_plan"] = store.plan_dict(t.input_key, t.input_role)
+            inflight[backend.submit(payload)] = t
+            submitted += 1
+            return True
+
+        try:
+            while True:
+                if suspects:
+                    if not inflight:
+                        submit(suspects.popleft())
+                else:
+                    blocked = []
+                    while (pending and len(inflight) < backend.capacity
+                           and (max_trials is None or submitted < max_trials)):
+                        t = pending.popleft()
+                        if not submit(t):
+                            blocked.append(t)
+                    pending.extendleft(reversed(blocked))
+                if not inflight:
+                    if suspects:
+                        continue
+                    break
+                broken = False
+                alone = len(inflight) == 1
+                for fut in backend.wait(list(inflight)):
+                    t = inflight.pop(fut)
+                    try:
+                        result = fut.result()
+                    except cf.process.BrokenProcessPool:
+                        broken = True
+                        submitted -= 1
+                        if alone:  # it ran by itself, so it is what kills the worker
+                            deaths[t.key] = deaths.get(t.key, 0) + 1
+                            if deaths[t.key] >= MAX_WORKER_DEATHS:
+                                finish(t, _failed(f"the worker process died {deaths[t.key]} times running this "
+                                                  "trial alone"))
+                                submitted += 1
+                                continue
+                        suspects.append(t)
+                        continue
+                    except Exception as exc:
+                        if type(exc).__name__ == "KilledWorker":  # Dask gave up on a trial that kills workers
+                            finish(t, _failed(f"KilledWorker: {exc}"))
+                            continue
+                        raise SolverError(f"The run stopped: the backend failed ({type(exc).__name__}: {exc}); "
+                                          "finished trials are stored, rerun to resume.") from exc
+                    finish(t, result)
+                if broken:
+                    for f in list(inflight):  # every other trial in flight died with the pool
+                        suspects.append(inflight.pop(f))
+                        submitted -= 1
+                    backend.restart()
+        except BaseException:
+            backend.close(cancel=True, futures=list(inflight))
+            raise
+        else:
+            backend.close()
+        finally:
+            if bar is not None:
+                bar.close()
+        ran = counts["ok"] + counts["failed"]
+        return RunSummary(total=len(trials), skipped=skipped, ran=ran, ok=counts["ok"], failed=counts["failed"],
+                          remaining=len(todo) - ran, seconds=time.perf_counter() - t_start, backend=backend.name)
+    finally:
+        if own:
+            store.close()
