@@ -6,6 +6,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from wpcn_opt import Scenario, ValidationError, __version__
 from wpcn_opt._validation import check_bool, check_choice, check_int
@@ -47,9 +48,13 @@ class HoverAlgorithm:
         self.pop_size = pop_size
         self.generations = generations
 
+    @property
+    def _owner(self) -> str:
+        return f"algorithm {self.name!r}"
+
     def _validate(self):
         """Check the stored parameters (called by ``solve``); messages name the algorithm."""
-        owner = type(self).__name__
+        owner = self._owner
         self.pop_size = check_int(self.pop_size, "pop_size", owner=owner, lo=self.min_pop_size, hi=100_000)
         self.generations = check_int(self.generations, "generations", owner=owner, lo=1, hi=1_000_000)
 
@@ -59,9 +64,9 @@ class HoverAlgorithm:
             raise ValidationError(f"The 'scenario' parameter must be a Scenario. Got {type(scenario).__name__} "
                                   "instead.")
         self._validate()
-        seed = check_int(seed, "seed", owner=type(self).__name__, lo=0, hi=2**63 - 1)
-        check_choice(coverage_mode, "coverage_mode", ("distinct", "paper"), owner=type(self).__name__)
-        progress = check_bool(progress, "progress", owner=type(self).__name__)
+        seed = check_int(seed, "seed", owner=self._owner, lo=0, hi=2**63 - 1)
+        check_choice(coverage_mode, "coverage_mode", ("distinct", "paper"), owner=self._owner)
+        progress = check_bool(progress, "progress", owner=self._owner)
         enc = HoverEncoding(scenario, coverage_mode)
         ss = np.random.SeedSequence(seed)
         rng = np.random.default_rng(ss.spawn(1)[0])
@@ -74,7 +79,9 @@ class HoverAlgorithm:
         t0 = time.perf_counter()
         run = Run(enc, rng, pymoo_seed, history, bar, self.generations, self.pop_size, user_seed=seed)
         try:
-            X, F, CV = self._run(run)
+            # one BLAS thread: the matrices here are tiny (population x population), where threads only contend
+            with threadpool_limits(1):
+                X, F, CV = self._run(run)
         finally:
             if bar is not None:
                 bar.close()

@@ -115,7 +115,6 @@ def greedy_cover(grid: CandidateGrid, m: int, rng: np.random.Generator | None = 
     when ``rng`` is given).  The classic (1 - 1/e)-approximation of maximum coverage."""
     m = check_int(m, "m", owner="greedy_cover", lo=1)
     inc = grid.incidence.astype(np.float64).tocsr()
-    inc_t = inc.T.tocsr()
     gain = np.asarray(inc.sum(axis=1)).ravel()
     covered = np.zeros(inc.shape[1], dtype=bool)
     chosen = []

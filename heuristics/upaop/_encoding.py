@@ -26,9 +26,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from wpcn_opt import Plan, Scenario, evaluate_hover
+from wpcn_opt import COVERAGE_MODES, Plan, Scenario, evaluate_hover
 from wpcn_opt._validation import check_choice
-from wpcn_opt import COVERAGE_MODES
 
 __all__ = ["HoverEncoding"]
 

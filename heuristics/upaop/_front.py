@@ -45,12 +45,9 @@ def hypervolume(F, scenario: Scenario) -> float:
     F = F[(F < ref).all(1)]
     if len(F) == 0:
         return 0.0
-    F = F[non_dominated(F)]  # sorted by -f1 ascending, f2 then strictly decreasing... increasing
-    x = F[:, 0]
-    y = F[:, 1]
-    # staircase: point k dominates [x_k, ref_x] x [y_k, ref_y]; sorted by x ascending, y descends along the front
-    order = np.argsort(x)
-    x, y = x[order], y[order]
+    F = F[non_dominated(F)]  # sorted by the first objective ascending; f2 then decreases along the front
+    x, y = F[:, 0], F[:, 1]
+    # staircase: point k adds [x_k, x_{k+1}] x [y_k, ref_y]
     nxt = np.append(x[1:], ref[0])
     area = float(((nxt - x) * (ref[1] - y)).sum())
     return area / (n * ref[1])
@@ -115,6 +112,14 @@ class HoverResult:
     @property
     def hypervolume(self) -> float:
         return hypervolume(self.F, self.scenario)
+
+    def best_f1_history(self) -> list:
+        """Best covered devices per recorded generation (the convergence curve)."""
+        return list(self.history.get("best_f1", []))
+
+    def generation_history(self) -> list:
+        """Generation numbers of the recorded history rows."""
+        return list(self.history.get("generation", []))
 
     def to_dict(self) -> dict:
         return {

@@ -1,7 +1,7 @@
 """MODA, the multi-objective dragonfly algorithm (Mirjalili, Neural Comput. Appl. 2016), vectorized over the swarm.
 
-Each dragonfly has a position X_i and a step dX_i.  With the neighbourhood of i the dragonflies whose distance
-to i is at most r in every coordinate (and not zero in any):
+Each dragonfly has a position X_i and a step dX_i.  With the neighbourhood of i the other dragonflies whose
+distance to i is at most r in every coordinate:
 
     S_i = -sum_j (X_i - X_j)      separation          A_i = mean_j dX_j       alignment
     C_i = mean_j X_j - X_i        cohesion            F_i = food - X_i        E_i = enemy + X_i
@@ -12,7 +12,8 @@ r3 S; without: a Levy flight X = X + Levy(D) * X and dX = 0.  Steps are clipped 
 positions to the bounds.  Schedules of the reference code: r = (ub - lb) (1/4 + 2 t / T), w from 0.9 to 0.2,
 my_c = max(0, 0.1 - 0.2 t / T), s, a, c = 2 rand my_c, f = 2 rand, e = my_c.
 
-Deviation: the initial steps are uniform in [-dX_max, dX_max] (the reference code draws them inside [lb, ub]
+Deviations: the reference code also excludes a neighbour equal to i in any one coordinate (meant: i itself;
+here: j != i); the initial steps are uniform in [-dX_max, dX_max] (the reference code draws them inside [lb, ub]
 and clips, which makes every step of a positive-bounded variable start at +dX_max).  Constraints: positions are
 repaired (``HoverEncoding.repair``) before evaluation; only feasible solutions enter the archive.
 """
@@ -20,6 +21,7 @@ repaired (``HoverEncoding.repair``) before evaluation; only feasible solutions e
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.distance import cdist
 from scipy.special import gamma
 
 from wpcn_opt._validation import check_int
@@ -50,7 +52,7 @@ class MODA(HoverAlgorithm):
 
     def _validate(self):
         super()._validate()
-        self.archive_size = check_int(self.archive_size, "archive_size", owner="MODA", lo=2, hi=100_000)
+        self.archive_size = check_int(self.archive_size, "archive_size", owner=self._owner, lo=2, hi=100_000)
 
     def _run(self, run: Run):
         enc, rng = run.encoding, run.rng
@@ -74,8 +76,8 @@ class MODA(HoverAlgorithm):
                 food, enemy = archive.food(), archive.enemy()
             else:  # no feasible solution yet: the least-violating dragonfly
                 food = enemy = X[np.argmin(CV)]
-            diff = np.abs(X[:, None, :] - X[None, :, :])
-            nb = (diff <= r).all(-1) & (diff != 0).all(-1)
+            nb = cdist(X / r, X / r, "chebyshev") <= 1.0  # |X_i - X_j| <= r in every coordinate
+            np.fill_diagonal(nb, False)
             cnt = nb.sum(1)
             nbf = nb.astype(float)
             S = -(cnt[:, None] * X - nbf @ X)

@@ -46,7 +46,7 @@ class MSSA(HoverAlgorithm):
 
     def _validate(self):
         super()._validate()
-        self.archive_size = check_int(self.archive_size, "archive_size", owner="MSSA", lo=2, hi=100_000)
+        self.archive_size = check_int(self.archive_size, "archive_size", owner=self._owner, lo=2, hi=100_000)
 
     def _run(self, run: Run):
         enc, rng = run.encoding, run.rng

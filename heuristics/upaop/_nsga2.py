@@ -26,8 +26,10 @@ from ._pymoo import HoverRepair, run_pymoo
 
 __all__ = ["NSGA2", "NSGA2KV", "NSGA2KVSeed", "DEFAULT_N_CLUSTERINGS", "DEFAULT_SEED_FRACTION"]
 
-#: distinct k-means++ clusterings dealt over the NSGA-II-KV population (the paper runs one; not stated)
-DEFAULT_N_CLUSTERINGS = 10
+#: distinct k-means++ clusterings dealt over the NSGA-II-KV population; None: one per chromosome, i.e. every
+#: chromosome is initialised by its own run of Algorithm 1 (the paper does not say; on scenario 1 over 4 seeds the
+#: hypervolume was 0.201 with one shared clustering, 0.208 with 10 and 0.217 with one per chromosome)
+DEFAULT_N_CLUSTERINGS = None
 #: share of the ``nsga2-kv+seed`` population started from greedy coverage placements (the rest as NSGA-II-KV)
 DEFAULT_SEED_FRACTION = 0.1
 
@@ -52,17 +54,20 @@ class NSGA2KV(NSGA2):
 
     name = "nsga2-kv"
 
-    def __init__(self, *, pop_size: int = 50, generations: int = 300, n_clusterings: int = DEFAULT_N_CLUSTERINGS):
+    def __init__(self, *, pop_size: int = 50, generations: int = 300,
+                 n_clusterings: int | None = DEFAULT_N_CLUSTERINGS):
         super().__init__(pop_size=pop_size, generations=generations)
         self.n_clusterings = n_clusterings
 
     def _validate(self):
         super()._validate()
-        self.n_clusterings = check_int(self.n_clusterings, "n_clusterings", owner=type(self).__name__, lo=1,
-                                       hi=self.pop_size)
+        if self.n_clusterings is not None:
+            self.n_clusterings = check_int(self.n_clusterings, "n_clusterings", owner=self._owner, lo=1,
+                                           hi=self.pop_size)
 
     def _initial(self, run: Run) -> np.ndarray:
-        return kmeans_population(run.encoding, self.pop_size, run.rng, self.n_clusterings)[0]
+        k = self.pop_size if self.n_clusterings is None else self.n_clusterings
+        return kmeans_population(run.encoding, self.pop_size, run.rng, k)[0]
 
 
 class NSGA2KVSeed(NSGA2KV):
@@ -72,15 +77,16 @@ class NSGA2KVSeed(NSGA2KV):
 
     name = "nsga2-kv+seed"
 
-    def __init__(self, *, pop_size: int = 50, generations: int = 300, n_clusterings: int = DEFAULT_N_CLUSTERINGS,
-                 seed_fraction: float = DEFAULT_SEED_FRACTION, grid_step_m: float = DEFAULT_GREEDY_GRID_STEP_M):
+    def __init__(self, *, pop_size: int = 50, generations: int = 300,
+                 n_clusterings: int | None = DEFAULT_N_CLUSTERINGS, seed_fraction: float = DEFAULT_SEED_FRACTION,
+                 grid_step_m: float = DEFAULT_GREEDY_GRID_STEP_M):
         super().__init__(pop_size=pop_size, generations=generations, n_clusterings=n_clusterings)
         self.seed_fraction = seed_fraction
         self.grid_step_m = grid_step_m
 
     def _validate(self):
         super()._validate()
-        owner = type(self).__name__
+        owner = self._owner
         self.seed_fraction = check_real(self.seed_fraction, "seed_fraction", owner=owner, lo=0.0, hi=1.0)
         self.grid_step_m = check_real(self.grid_step_m, "grid_step_m", owner=owner, lo=0.25, hi=50.0)
 

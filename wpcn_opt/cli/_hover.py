@@ -1,0 +1,106 @@
+"""Hover-stage commands: ``hover`` (run a UPAOP algorithm, write a front), ``select`` (CWMS / TEMS plan from a
+front) and ``bound`` (the integer-program upper bound of distinct coverage)."""
+
+from __future__ import annotations
+
+import sys
+
+from .._errors import ValidationError
+from .._evaluate import COVERAGE_MODES
+from .._jsonio import read_json
+from .._validation import check_real
+from ._common import add_output, emit_json, load_scenario, show_progress
+
+
+def register(sub) -> None:
+    from heuristics.upaop import ALGORITHMS, DEFAULT_TEMS_COVERAGE_FRACTION, STRATEGIES
+
+    p = sub.add_parser("hover", help="run a hover-stage (UPAOP) algorithm and write its Pareto front",
+                       description="Choose hover points, charging and device powers minimising (-f1, f2) with one "
+                                   "of the paper's algorithms; writes the non-dominated front (wpcn-front JSON).")
+    p.add_argument("scenario", help="scenario file or built-in name paper-1 .. paper-6")
+    p.add_argument("--algorithm", default="nsga2-kv", metavar="NAME",
+                   help="one of " + ", ".join(ALGORITHMS) + " (default nsga2-kv)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the algorithm (default 0)")
+    p.add_argument("--scenario-seed", type=int, default=0,
+                   help="seed of the device positions of a built-in scenario (default 0)")
+    p.add_argument("--generations", type=int, default=300, help="generations (default 300, the paper's)")
+    p.add_argument("--pop", type=int, default=50, help="population size (default 50, the paper's)")
+    p.add_argument("--mode", choices=COVERAGE_MODES, default="distinct", help="coverage mode (default distinct)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar and no summary line")
+    add_output(p, required=True, help_text="output front file (wpcn-front JSON)")
+    p.set_defaults(handler=_hover)
+
+    p = sub.add_parser("select", help="pick one plan of a front by CWMS or TEMS",
+                       description="CWMS: most covered devices (ties: least f2).  TEMS: least f2 among the plans "
+                                   "covering at least --tems-fraction of the front's best coverage.")
+    p.add_argument("front", help="front file (wpcn-front JSON)")
+    p.add_argument("--strategy", choices=STRATEGIES, default="cwms")
+    p.add_argument("--tems-fraction", type=float, default=DEFAULT_TEMS_COVERAGE_FRACTION,
+                   help=f"TEMS coverage fraction (default {DEFAULT_TEMS_COVERAGE_FRACTION})")
+    p.add_argument("--bound", action="store_true",
+                   help="also compute the coverage upper bound (distinct mode) and report coverage as a share of it")
+    p.add_argument("--quiet", action="store_true", help="no summary line")
+    add_output(p, required=True, help_text="output plan file (wpcn-plan JSON, no waypoints)")
+    p.set_defaults(handler=_select)
+
+    p = sub.add_parser("bound", help="upper bound of the distinct devices M hover points can cover",
+                       description="Integer program (HiGHS) over a candidate grid at z = Zmin with the coverage radius "
+                                   "enlarged by step/sqrt(2): no plan covers more distinct devices.")
+    p.add_argument("scenario", help="scenario file or built-in name paper-1 .. paper-6")
+    p.add_argument("--scenario-seed", type=int, default=0)
+    p.add_argument("--step", type=float, default=None, help="candidate grid step in m")
+    p.add_argument("--time-limit", type=float, default=120.0, help="MILP time limit in s (default 120)")
+    add_output(p, help_text="also write the result as JSON")
+    p.set_defaults(handler=_bound)
+
+
+def _hover(args) -> int:
+    from heuristics.upaop import ALGORITHMS, solve_hover
+    if args.algorithm not in ALGORITHMS:
+        raise ValidationError(f"Unknown --algorithm {args.algorithm!r}; choose one of {', '.join(ALGORITHMS)}.")
+    sc = load_scenario(args.scenario, seed=args.scenario_seed)
+    res = solve_hover(sc, args.algorithm, pop_size=args.pop, generations=args.generations, seed=args.seed,
+                      coverage_mode=args.mode, progress=show_progress(args.quiet))
+    res.save(args.output)
+    if not args.quiet:
+        f1 = -res.F[:, 0]
+        print(f"{res.algorithm} seed {res.seed}: {len(res.plans)} plans, f1 {f1.min():g}..{f1.max():g}, "
+              f"hypervolume {res.hypervolume:.4f}, {res.seconds:.2f} s -> {args.output}")
+    return 0
+
+
+def _select(args) -> int:
+    from heuristics.upaop import HoverResult, coverage_upper_bound, select
+    frac = check_real(args.tems_fraction, "--tems-fraction", lo=0.0, hi=1.0)
+    data = read_json(args.front)
+    if isinstance(data, dict) and data.get("format") == "wpcn-plan":
+        raise ValidationError(f"'{args.front}' is a plan file; select takes a front (wpcn-front) file.")
+    res = HoverResult.from_dict(data)
+    plan = select(res, args.strategy, tems_coverage_fraction=frac)
+    line = f"{args.strategy}: f1 = {plan.objectives.f1:g}  f2 = {plan.objectives.f2:.6g} s"
+    if args.bound:
+        if plan.coverage_mode != "distinct":
+            raise ValidationError("--bound needs a front in distinct coverage mode.")
+        b = coverage_upper_bound(plan.scenario)
+        share = plan.objectives.f1 / b.bound if b.bound else 1.0
+        plan = plan.replace(provenance={**plan.provenance, "coverage_bound": b.bound,
+                                        "coverage_share_of_bound": share})
+        line += f"  coverage = {100 * share:.1f}% of bound {b.bound}"
+    plan.save(args.output)
+    if not args.quiet:
+        print(line + f" -> {args.output}")
+    return 0
+
+
+def _bound(args) -> int:
+    from heuristics.upaop import coverage_upper_bound
+    sc = load_scenario(args.scenario, seed=args.scenario_seed)
+    kw = {} if args.step is None else {"grid_step_m": args.step}
+    b = coverage_upper_bound(sc, time_limit_s=args.time_limit, **kw)
+    print(f"bound {b.bound} devices (M = {sc.n_hover_points}, {'optimal' if b.optimal else b.status}); "
+          f"its positions cover {b.achieved} at z = Zmin; {b.n_candidates} candidates, {b.seconds:.1f} s",
+          file=sys.stdout)
+    if args.output:
+        emit_json(b.to_dict(), args.output)
+    return 0
