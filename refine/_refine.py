@@ -18,12 +18,14 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
+
 from wpcn_opt import Plan, SolverError, ValidationError
 from wpcn_opt._validation import check_bool, check_int, check_real
 
 from ._powers import optimal_powers
 from ._report import PartReport, RefineReport
-from ._verify import verify
+from ._verify import VERIFY_TOL_M, verify
 from ._waypoint_nlp import DEFAULT_RHO, DEFAULT_SAMPLE_SPACING_M
 from ._waypoints import LENGTH_TOL_M, optimal_waypoints
 
@@ -83,6 +85,15 @@ def refine(plan: Plan, *, powers: bool = True, waypoints: bool = True, hover: bo
         resolution_m = check_real(resolution_m, "resolution_m", owner=_OWNER, lo=0.05, hi=50.0)
 
     report = RefineReport(margin_m=margin, objectives_before=plan.objectives.to_dict())
+    q = plan.hover_points
+    hover_clear = q[:, 2] - sc.terrain.height(q[:, 0], q[:, 1])
+    low = np.flatnonzero(hover_clear < margin - VERIFY_TOL_M)
+    if low.size:
+        report.seconds = time.perf_counter() - t0
+        raise RefineRefused(f"refine cannot keep margin {margin:g} m: hover point(s) {low.tolist()[:10]} stand only "
+                            f"{hover_clear[low].min():.4g} m above the terrain, and every flown route starts there "
+                            "(hover points are fixed unless hover=True moves them, which keeps their clearance)",
+                            report)
     v_in = verify(plan, margin_m=margin, resolution_m=resolution_m)
     report.verification_before = v_in
     if not v_in.ok:

@@ -10,6 +10,7 @@ import numpy as np
 from wpcn_opt import Plan
 
 from ._report import PartReport
+from ._routes import staircase_waypoints
 from ._status import IPOPT_STATUS, map_status
 from ._verify import verify
 from ._waypoint_nlp import DEFAULT_RHO, DEFAULT_SAMPLE_SPACING_M, WaypointNLP
@@ -18,6 +19,8 @@ __all__ = ["optimal_waypoints"]
 
 #: f3 must not rise by more than this (m) for a result to count as no-worse (rounding of the sums)
 LENGTH_TOL_M = 1e-9
+#: waypoints per segment given to a colliding straight (K = 0) tour to repair it
+REPAIR_WAYPOINTS = 8
 
 
 def optimal_waypoints(plan: Plan, *, margin_m: float, input_ok: bool, rho: float = DEFAULT_RHO,
@@ -30,12 +33,17 @@ def optimal_waypoints(plan: Plan, *, margin_m: float, input_ok: bool, rho: float
     t0 = time.perf_counter()
     before = plan.objectives.f3
     rep = PartReport(part="waypoints", solver="CasADi/IPOPT", objective="f3", before=before, after=before)
+    warm = plan.waypoints
     if plan.n_waypoints == 0:
-        rep.reason = "the plan has no waypoints (K = 0): nothing to optimise"
-        rep.seconds = time.perf_counter() - t0
-        return plan, rep
+        if input_ok:
+            rep.reason = "the plan has no waypoints (K = 0) and its straight tour is verified: nothing to optimise"
+            rep.seconds = time.perf_counter() - t0
+            return plan, rep
+        # a colliding straight tour: repair it from the conservative staircase route with REPAIR_WAYPOINTS
+        warm = staircase_waypoints(plan.scenario, plan.hover_points, REPAIR_WAYPOINTS, margin_m=margin_m)
+        rep.details["warm_start"] = f"staircase route, K = {REPAIR_WAYPOINTS}"
     try:
-        nlp = WaypointNLP(plan.scenario, plan.hover_points, plan.waypoints, margin_m=margin_m, rho=rho,
+        nlp = WaypointNLP(plan.scenario, plan.hover_points, warm, margin_m=margin_m, rho=rho,
                           spacing_m=spacing_m)
         sol = nlp.solve_ipopt(max_iter=max_iter, max_seconds=max_seconds)
     except Exception as exc:  # CasADi raises RuntimeError on evaluation errors

@@ -1,0 +1,40 @@
+"""A conservative route that is collision-free by construction, used to repair a colliding straight tour and as a
+warm start: on each segment climb vertically above q_j, fly level above the highest terrain under the segment,
+descend vertically onto q_{j+1}."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wpcn_opt._validation import check_int, check_real
+
+from ._bounds import curvature_bound, sample_dip_m
+
+__all__ = ["staircase_waypoints"]
+
+
+def staircase_waypoints(scenario, hover_points, n_waypoints: int, *, margin_m: float,
+                        headroom_m: float = 1.0, spacing_m: float = 0.25) -> np.ndarray:
+    """(M, K, 3) waypoints, ``K >= 2``: w_1 straight above q_j, w_K straight above q_{j+1}, the others evenly
+    along the segment, all at ``H_j = max Ob under the segment + margin + headroom`` (plus the sampling dip
+    bound), capped at Zmax.  Collision-free whenever ``H_j`` fits under Zmax and the hover points keep the
+    margin: the vertical pieces only gain clearance, the level piece clears the highest ground."""
+    k = check_int(n_waypoints, "n_waypoints", owner="staircase_waypoints", lo=2)
+    margin_m = check_real(margin_m, "margin_m", owner="staircase_waypoints", lo=0.0)
+    q = np.asarray(hover_points, float)
+    nxt = np.roll(q, -1, axis=0)
+    length = np.sqrt(((nxt[:, :2] - q[:, :2]) ** 2).sum(1))
+    n = np.maximum(np.ceil(length / spacing_m).astype(int), 1) + 1
+    dip = sample_dip_m(curvature_bound(scenario), spacing_m)
+    top = np.empty(len(q))
+    for j in range(len(q)):
+        t = np.linspace(0.0, 1.0, n[j])
+        xy = q[j, :2] + t[:, None] * (nxt[j, :2] - q[j, :2])
+        top[j] = scenario.terrain.height(xy[:, 0], xy[:, 1]).max()
+    zlo, zhi = scenario.waypoint_altitude_m
+    h = np.clip(np.maximum(top + margin_m + headroom_m + dip, np.maximum(q[:, 2], nxt[:, 2])), zlo, zhi)
+    frac = np.linspace(0.0, 1.0, k)
+    w = np.empty((len(q), k, 3))
+    w[:, :, :2] = q[:, None, :2] + frac[None, :, None] * (nxt[:, None, :2] - q[:, None, :2])
+    w[:, :, 2] = h[:, None]
+    return w

@@ -1,0 +1,148 @@
+"""The refine contract: never worse on f1, f2, f3, always verified; failures keep the input or refuse."""
+
+import numpy as np
+import pytest
+
+from refine import RefineRefused, power_bounds, refine, staircase_waypoints, verify
+from wpcn_opt import Plan, Scenario, ValidationError
+
+
+def _heuristic_plan(k, seed=0, n_waypoints=5):
+    from heuristics.upaop import select, solve_hover
+    sc = Scenario.paper(k, seed=seed)
+    plan = select(solve_hover(sc, "nsga2-kv", pop_size=16, generations=8, seed=seed), "cwms")
+    return plan.replace(waypoints=staircase_waypoints(sc, plan.hover_points, n_waypoints, margin_m=sc.clearance_m))
+
+
+def _check_contract(inp, out, report):
+    a, b = out.objectives, inp.objectives
+    assert a.f1 == b.f1
+    assert a.f2 <= b.f2 * (1 + 1e-12)
+    assert a.f3 <= b.f3 + 1e-9
+    # independent re-checks: dense clearance, constraint report, FCL verification
+    assert out.segment_clearance_m(0.25).min() >= out.scenario.clearance_m - 1e-9
+    assert out.constraint_report()["feasible"]
+    assert verify(out).ok and report.verification.ok
+    assert report.objectives_after == out.objectives.to_dict()
+
+
+@pytest.mark.parametrize("k", [1, 2, 3, 4, 5, 6])
+def test_contract_on_every_paper_scenario(k):
+    inp = _heuristic_plan(k)
+    assert verify(inp).ok
+    out, report = refine(inp)
+    _check_contract(inp, out, report)
+    # powers: f2 equals the certified optimum for the refined geometry (distinct mode)
+    assert out.objectives.f2 == pytest.approx(power_bounds(out)["bound_f2"], rel=1e-9)
+    assert out.objectives.f2 < inp.objectives.f2
+    assert out.objectives.f3 < inp.objectives.f3  # the staircase warm start is far from the shortest route
+    assert {p.part: p.outcome for p in report.parts} == {"powers": "applied", "waypoints": "applied",
+                                                         "hover": "skipped"}
+    wp = report.part("waypoints")
+    assert wp.status == "optimal" and wp.raw_status == "Solve_Succeeded" and wp.iterations > 0
+
+
+def test_paper_mode_contract():
+    inp = _heuristic_plan(1).replace(coverage_mode="paper")
+    out, report = refine(inp)
+    _check_contract(inp, out, report)
+
+
+def test_colliding_waypoints_are_repaired_never_passed_through(paper4):
+    from heuristics.upaop import place
+    plan = place(paper4, "kmeans")
+    q = plan.hover_points
+    t = (np.arange(1, 7) / 7)[None, :, None]
+    w = q[:, None, :] + t * (np.roll(q, -1, 0) - q)[:, None, :]
+    w[..., 2] = 5.0
+    bad = plan.replace(waypoints=w)
+    assert not verify(bad).ok
+    out, report = refine(bad)
+    assert verify(out).ok and out.segment_clearance_m(0.25).min() >= 0.5 - 1e-9
+    assert report.verification_before.ok is False
+    assert "repaired" in report.part("waypoints").reason
+
+
+def test_colliding_straight_tour_is_repaired_with_waypoints(paper1):
+    from heuristics.upaop import place
+    plan = place(paper1, "kmeans")
+    assert plan.n_waypoints == 0 and not verify(plan).ok
+    out, report = refine(plan)
+    assert out.n_waypoints > 0 and verify(out).ok
+    assert out.objectives.f1 == plan.objectives.f1 and out.objectives.f2 <= plan.objectives.f2
+
+
+def test_colliding_route_is_refused_when_it_cannot_be_repaired(paper4):
+    from heuristics.upaop import place
+    plan = place(paper4, "kmeans")
+    with pytest.raises(RefineRefused, match="collides") as info:
+        refine(plan, waypoints=False)
+    assert info.value.report.part("waypoints").outcome == "skipped"
+    # a solver stopped at its iteration limit cannot repair it either
+    with pytest.raises(RefineRefused) as info:
+        refine(plan, max_iter=1)
+    wp = info.value.report.part("waypoints")
+    assert wp.status == "iteration_limit" and wp.outcome == "kept"
+
+
+def test_unreachable_terrain_is_refused():
+    """A hill taller than Zmax: no route can clear it; refine refuses instead of passing the input through."""
+    sc = Scenario(name="wall", devices_m=[[10.0, 50.0], [90.0, 50.0]], n_hover_points=2,
+                  obstacles=({"x": 50.0, "y": 50.0, "height": 60.0, "spread_x": 8.0, "spread_y": 400.0},),
+                  area_x_m=(0.0, 100.0), area_y_m=(0.0, 100.0))
+    q = np.array([[10.0, 50.0, 5.0], [90.0, 50.0, 5.0]])
+    w = np.array([[[40.0, 50.0, 20.0], [60.0, 50.0, 20.0]], [[60.0, 60.0, 20.0], [40.0, 60.0, 20.0]]])
+    plan = Plan(scenario=sc, hover_points=q, charging_power_w=[3, 3], device_power_w=[1, 1], waypoints=w)
+    with pytest.raises(RefineRefused) as info:
+        refine(plan)
+    wp = info.value.report.part("waypoints")
+    assert wp.outcome == "kept" and wp.status in ("infeasible", "solver_error", "iteration_limit", "inaccurate")
+
+
+def test_solver_failure_keeps_the_input_part():
+    inp = _heuristic_plan(1)
+    out, report = refine(inp, max_iter=2)
+    wp = report.part("waypoints")
+    assert wp.status == "iteration_limit" and wp.outcome == "kept"
+    assert np.array_equal(out.waypoints, inp.waypoints)
+    assert report.part("powers").outcome == "applied"
+    _check_contract(inp, out, report)
+
+
+def test_parts_can_be_disabled():
+    inp = _heuristic_plan(2)
+    out, report = refine(inp, powers=False, waypoints=False)
+    assert np.array_equal(out.device_power_w, inp.device_power_w)
+    assert np.array_equal(out.waypoints, inp.waypoints)
+    assert [p.outcome for p in report.parts] == ["skipped"] * 3
+    assert "powers" in str(report) and report.to_dict()["verification"]["ok"]
+
+
+def test_larger_margin_is_honoured_or_refused():
+    inp = _heuristic_plan(1)
+    q = inp.hover_points
+    hover_clear = float((q[:, 2] - inp.scenario.terrain.height(q[:, 0], q[:, 1])).min())
+    margin = 0.5 + 0.5 * (hover_clear - 0.5)
+    assert margin > 0.5
+    out, report = refine(inp.replace(waypoints=staircase_waypoints(inp.scenario, q, 5, margin_m=margin)),
+                         margin_m=margin)
+    assert verify(out, margin_m=margin).ok
+    assert out.segment_clearance_m(0.25).min() >= margin - 1e-9
+    with pytest.raises(RefineRefused, match="hover point"):
+        refine(inp, margin_m=hover_clear + 0.1)
+
+
+@pytest.mark.parametrize("kw, field", [({"margin_m": -0.1}, "margin_m"), ({"margin_m": 0.1}, "margin_m"),
+                                       ({"margin_m": float("nan")}, "margin_m"), ({"margin_m": 99.0}, "margin_m"),
+                                       ({"margin_m": "1"}, "margin_m"), ({"powers": 1}, "powers"),
+                                       ({"hover": "yes"}, "hover"), ({"rho": 0.0}, "rho"),
+                                       ({"max_iter": 0}, "max_iter"), ({"resolution_m": -1.0}, "resolution_m")])
+def test_bad_options_are_refused(paper1, kw, field):
+    from heuristics.upaop import place
+    with pytest.raises(ValidationError, match=field):
+        refine(place(paper1, "kmeans"), **kw)
+
+
+def test_not_a_plan_is_refused():
+    with pytest.raises(ValidationError, match="Plan"):
+        refine("plan.json")
