@@ -43,22 +43,29 @@ def escape_obstacles(problem, X, pbest, gbest, v_max, rng, *, c4_m: float, extra
     p_idx, j_idx, k_idx = np.nonzero(colliding)
     base = X[p_idx, j_idx, k_idx].copy()
     gap = gbest[j_idx, k_idx] - pbest[p_idx, j_idx, k_idx]
-    ao = np.zeros(p_idx.size, dtype=np.int64)
     limit = max_escape_rounds(problem.hi[2] - problem.lo[2], c4_m, extra_rounds)
     rounds = 0
+    level = 0
     while p_idx.size and rounds < limit:
-        ao += 1
-        raise_now = ao % 10 == 0
-        base[raise_now, 2] = np.minimum(base[raise_now, 2] + c4_m * (ao[raise_now] // 10), problem.hi[2])
-        step = rng.random(base.shape) * np.sign(gap) * np.minimum(np.abs(gap), rng.random(base.shape) * v_max)
-        pts = problem.slabs.project_points(base + step, j_idx, k_idx, problem.lo, problem.hi)
-        rounds += 1
-        done = (pts[:, 2] - problem.grid.height(pts[:, 0], pts[:, 1])) >= margin
-        if done.any():
-            X[p_idx[done], j_idx[done], k_idx[done]] = pts[done]
-            still = ~done
-            p_idx, j_idx, k_idx = p_idx[still], j_idx[still], k_idx[still]
-            base, gap, ao = base[still], gap[still], ao[still]
+        # relocations rounds+1 .. rounds+batch, tried together; the raise comes after every 10th failure
+        batch = min(10 - rounds % 10, limit - rounds)
+        n = p_idx.size
+        shape = (batch, n, 3)
+        step = rng.random(shape) * np.sign(gap) * np.minimum(np.abs(gap), rng.random(shape) * v_max)
+        trial = (base[None] + step).reshape(-1, 3)
+        rep = np.tile(np.arange(n), batch)
+        problem.slabs.project_points(trial, j_idx[rep], k_idx[rep], problem.lo, problem.hi)
+        ok = ((trial[:, 2] - problem.grid.height(trial[:, 0], trial[:, 1])) >= margin).reshape(batch, n)
+        hit = ok.any(0)
+        first = np.argmax(ok, axis=0)
+        trial = trial.reshape(batch, n, 3)
+        X[p_idx[hit], j_idx[hit], k_idx[hit]] = trial[first[hit], np.flatnonzero(hit)]
+        rounds += int(first[hit].max()) + 1 if hit.all() else batch
+        still = ~hit
+        p_idx, j_idx, k_idx, base, gap = p_idx[still], j_idx[still], k_idx[still], base[still], gap[still]
+        if rounds % 10 == 0:
+            level += 1
+            base[:, 2] = np.minimum(base[:, 2] + c4_m * level, problem.hi[2])
     if p_idx.size:  # bound reached (an obstacle taller than Zmax): keep the raised position, the penalty and
         X[p_idx, j_idx, k_idx] = base  # the final verification see the rest
     return rounds

@@ -53,8 +53,9 @@ class Slabs:
 
     def along(self, X) -> np.ndarray:
         """Along-segment coordinate t (m) of every waypoint of ``X`` (..., M, K, 3)."""
-        rel = X[..., :2] - self.origin[:, None, :]
-        return (rel * self.direction[:, None, :]).sum(-1)
+        u = self.direction
+        return ((X[..., 0] - self.origin[:, None, 0]) * u[:, None, 0]
+                + (X[..., 1] - self.origin[:, None, 1]) * u[:, None, 1])
 
     def inside(self, X, tol: float = 1e-6) -> np.ndarray:
         """Boolean ``X.shape[:-1]``: waypoint lies between its two planes (inactive segments: always)."""
@@ -66,15 +67,22 @@ class Slabs:
         """Algorithm 3 and the box ``[lo, hi]`` (3,), in place on ``X`` (..., M, K, 3); returns ``X``."""
         t = self.along(X)
         tc = np.clip(t, self.t_lo, self.t_hi)
-        X[..., :2] += (tc - t)[..., None] * self.direction[:, None, :]
-        np.clip(X, lo, hi, out=X)
-        t2 = self.along(X)
-        out = ((t2 < self.t_lo - 1e-7) | (t2 > self.t_hi + 1e-7)) & self.active[:, None]
-        if out.any():  # box corner: fall back to the segment point at the clipped coordinate
-            idx = np.nonzero(out)
-            j = idx[-2]
-            tt = np.clip(t2[idx], self.t_lo[j, idx[-1]], self.t_hi[j, idx[-1]])
-            X[idx + (slice(0, 2),)] = self.origin[j] + tt[:, None] * self.direction[j]
+        tc -= t
+        X[..., 0] += tc * self.direction[:, None, 0]
+        X[..., 1] += tc * self.direction[:, None, 1]
+        boxed = ((X < lo) | (X > hi)).any(-1)
+        if boxed.any():
+            np.clip(X, lo, hi, out=X)
+            idx = np.nonzero(boxed)
+            j, k = idx[-2], idx[-1]
+            pts = X[idx]
+            t2 = ((pts[:, :2] - self.origin[j]) * self.direction[j]).sum(-1)
+            out = ((t2 < self.t_lo[j, k] - 1e-7) | (t2 > self.t_hi[j, k] + 1e-7)) & self.active[j]
+            if out.any():  # box corner: fall back to the segment point at the clipped coordinate
+                jj, kk = j[out], k[out]
+                tt = np.clip(t2[out], self.t_lo[jj, kk], self.t_hi[jj, kk])
+                pts[out, :2] = self.origin[jj] + tt[:, None] * self.direction[jj]
+                X[idx] = pts
         return X
 
     def project_points(self, pts, j, k, lo, hi):

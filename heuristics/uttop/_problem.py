@@ -32,7 +32,7 @@ __all__ = ["RouteProblem", "normal_start", "curvature_bound", "DEFAULT_SEARCH_SP
            "DEFAULT_GRID_SPACING_M"]
 
 #: largest spacing of the clearance samples along a flown piece during search, m
-DEFAULT_SEARCH_SPACING_M = 2.0
+DEFAULT_SEARCH_SPACING_M = 3.0
 #: extra height above (clearance_m + proven approximation error) asked for during search, m
 DEFAULT_SEARCH_BUFFER_M = 0.05
 #: weight of the clearance deficit integral (m^2) in the search cost, 1/m
@@ -81,24 +81,31 @@ class _TerrainGrid:
             for c in range(1, lb):
                 h = 1 << (c - 1)
                 table[a, c, :, :nby - h] = np.maximum(table[a, c - 1, :, :nby - h], table[a, c - 1, :, h:])
-        self.table = table
+        self.table = table.ravel()
+        self._stride = (lb * nbx * nby, nbx * nby, nby)
         self.nbx, self.nby = nbx, nby
         self.block_x, self.block_y = b * self.gx, b * self.gy
 
     def piece_bound(self, ax, ay, bx, by):
         """Upper bound of the interpolant along straight pieces from (ax, ay) to (bx, by): the range maximum
         of the blocks covering each piece's bounding box."""
-        i0 = np.clip(((np.minimum(ax, bx) - self.x0) // self.block_x).astype(np.intp), 0, self.nbx - 1)
-        i1 = np.clip(((np.maximum(ax, bx) - self.x0) // self.block_x).astype(np.intp), 0, self.nbx - 1)
-        k0 = np.clip(((np.minimum(ay, by) - self.y0) // self.block_y).astype(np.intp), 0, self.nby - 1)
-        k1 = np.clip(((np.maximum(ay, by) - self.y0) // self.block_y).astype(np.intp), 0, self.nby - 1)
+        sx, sy = 1.0 / self.block_x, 1.0 / self.block_y
+        i0 = ((np.minimum(ax, bx) - self.x0) * sx).astype(np.intp)
+        i1 = ((np.maximum(ax, bx) - self.x0) * sx).astype(np.intp)
+        k0 = ((np.minimum(ay, by) - self.y0) * sy).astype(np.intp)
+        k1 = ((np.maximum(ay, by) - self.y0) * sy).astype(np.intp)
+        for v, top in ((i0, self.nbx - 1), (i1, self.nbx - 1), (k0, self.nby - 1), (k1, self.nby - 1)):
+            np.clip(v, 0, top, out=v)
         la = _LOG2[i1 - i0 + 1]
         lb = _LOG2[k1 - k0 + 1]
-        i2 = i1 - (1 << la) + 1
-        k2 = k1 - (1 << lb) + 1
+        sa, sb, si = self._stride
+        base = la * sa + lb * sb
+        i2 = (i1 + 1 - (1 << la)) * si
+        i0 *= si
+        k2 = k1 + 1 - (1 << lb)
         t = self.table
-        return np.maximum(np.maximum(t[la, lb, i0, k0], t[la, lb, i2, k0]),
-                          np.maximum(t[la, lb, i0, k2], t[la, lb, i2, k2]))
+        return np.maximum(np.maximum(t[base + i0 + k0], t[base + i2 + k0]),
+                          np.maximum(t[base + i0 + k2], t[base + i2 + k2]))
 
     def height(self, x, y):
         """Interpolated Ob at points inside the area (outside it the border cells are extended)."""

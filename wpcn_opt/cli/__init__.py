@@ -21,6 +21,7 @@ COMMAND_MODULES = (
     "wpcn_opt.cli._hover",
     "wpcn_opt.cli._mission",
     "wpcn_opt.cli._refine",
+    "wpcn_opt.cli._route",
     "wpcn_opt.cli._experiment",
 )
 

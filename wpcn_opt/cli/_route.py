@@ -1,0 +1,47 @@
+"""Route command: ``wpcn-opt route plan.json --algorithm NAME -K 10 --seed S [--order tsp] -o out.json``."""
+
+from __future__ import annotations
+
+import sys
+
+from ._common import add_output, load_plan, show_progress
+
+
+def register(sub) -> None:
+    from heuristics.uttop import ALGORITHMS, ORDER_METHODS
+
+    p = sub.add_parser("route", help="waypoints between a plan's hover points (UTTOP: PSO-NGDP and baselines)",
+                       description="Search K waypoints per segment between the plan's hover points so that the "
+                                   "closed 3D route is short (f3) and clears the terrain by the scenario's "
+                                   "clearance_m along every flown piece (checked every 0.25 m).  Exits with "
+                                   "code 2 and a message naming the segment if no such route is found.")
+    p.add_argument("plan", help="plan file (wpcn-plan JSON); its waypoints, if any, are replaced")
+    p.add_argument("--algorithm", choices=tuple(ALGORITHMS), default="pso-ngdp",
+                   help="search algorithm (default pso-ngdp)")
+    p.add_argument("-K", type=int, default=10, help="waypoints per segment (default 10)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--pop-size", type=int, default=50, help="population size (default 50, the paper's)")
+    p.add_argument("--iterations", type=int, default=300, help="iterations (default 300, the paper's)")
+    p.add_argument("--order", choices=ORDER_METHODS, default="as-is",
+                   help="as-is: fly the hover points in the plan's order; tsp: shortest tour first (default as-is)")
+    p.add_argument("--no-as-is", action="store_true",
+                   help="with --order tsp, skip the second search in the input order (f3 as-is not reported)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_output(p, required=True, help_text="output plan file (may be the input file)")
+    p.set_defaults(handler=_route)
+
+
+def _route(args) -> int:
+    from heuristics.uttop import solve_route
+
+    plan = load_plan(args.plan)
+    res = solve_route(plan, K=args.K, algorithm=args.algorithm, pop_size=args.pop_size, iterations=args.iterations,
+                      seed=args.seed, order=args.order, progress=show_progress(args.quiet),
+                      report_as_is=not args.no_as_is)
+    res.plan.save(args.output)
+    line = (f"{args.algorithm}: f3 = {res.f3:.6g} m ({res.ratio:.4f} x the straight tour {res.straight_f3:.6g} m), "
+            f"min clearance {res.min_clearance_m:.3g} m, {res.seconds:.2f} s")
+    if args.order == "tsp" and res.f3_as_is is not None:
+        line += f"; in the input order f3 = {res.f3_as_is:.6g} m ({1 - res.f3 / res.f3_as_is:.1%} shorter with tsp)"
+    print(line + f" -> {args.output}", file=sys.stdout)
+    return 0
