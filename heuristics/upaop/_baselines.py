@@ -1,6 +1,7 @@
 """The search-free placements K-means, US and RS (``_placements.py``, DESIGN.md 4) as hover-stage algorithms with a
 one-plan front, so that every algorithm of the paper sits behind ``solve_hover``.  ``pop_size`` and
-``generations`` are validated and recorded but not used."""
+``generations`` are validated and recorded but not used.  The plan is returned as placed, even where it violates
+C4 (RS never checks the terrain; K-means and US lift a point over a hill only up to the hover ceiling)."""
 
 from __future__ import annotations
 
@@ -24,8 +25,8 @@ class Placement(HoverAlgorithm):
         plan = PLACEMENTS[self.method](enc.scenario, seed=run.user_seed, coverage_mode=enc.coverage_mode)
         X = enc.encode_plan(plan)[None]
         F, _ = run.evaluate(X)
-        # RS has no obstacle check (as in the paper): its C4 state is reported by Plan.constraint_report, and the
-        # plan is returned as placed
+        # returned as placed, like the paper's baselines: RS has no obstacle check, and K-means / US lift a point
+        # over a hill only up to the hover ceiling, so C4 can fail there; Plan.constraint_report shows it
         CV = np.zeros(1)
         run.tick(0, F, CV)
         return X, F, CV

@@ -16,6 +16,10 @@ from __future__ import annotations
 
 import numpy as np
 from pymoo.algorithms.moo.nsga2 import NSGA2 as _PymooNSGA2
+from pymoo.algorithms.moo.nsga2 import RankAndCrowding, binary_tournament
+from pymoo.operators.crossover.sbx import SBX
+from pymoo.operators.mutation.pm import PM
+from pymoo.operators.selection.tournament import TournamentSelection
 
 from wpcn_opt._validation import check_int, check_real
 
@@ -44,8 +48,10 @@ class NSGA2(HoverAlgorithm):
 
     def _run(self, run: Run):
         X0 = self._initial(run)
-        algo = _PymooNSGA2(pop_size=self.pop_size, sampling=X0, repair=HoverRepair(run.encoding),
-                           eliminate_duplicates=False)
+        # fresh operator instances: pymoo's defaults are shared objects created once at import
+        algo = _PymooNSGA2(pop_size=self.pop_size, sampling=X0, selection=TournamentSelection(binary_tournament),
+                           crossover=SBX(eta=15, prob=0.9), mutation=PM(eta=20), survival=RankAndCrowding(),
+                           repair=HoverRepair(run.encoding), eliminate_duplicates=False)
         return run_pymoo(run, algo)
 
 

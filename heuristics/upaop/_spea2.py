@@ -5,6 +5,10 @@ random initialisation; same repair and constraint-domination as NSGA-II (``_nsga
 from __future__ import annotations
 
 from pymoo.algorithms.moo.spea2 import SPEA2 as _PymooSPEA2
+from pymoo.algorithms.moo.spea2 import SPEA2Survival, spea_binary_tournament
+from pymoo.operators.crossover.sbx import SBX
+from pymoo.operators.mutation.pm import PM
+from pymoo.operators.selection.tournament import TournamentSelection
 
 from ._base import HoverAlgorithm, Run
 from ._init import random_population
@@ -20,6 +24,9 @@ class SPEA2(HoverAlgorithm):
 
     def _run(self, run: Run):
         X0 = random_population(run.encoding, self.pop_size, run.rng)
-        algo = _PymooSPEA2(pop_size=self.pop_size, sampling=X0, repair=HoverRepair(run.encoding),
-                           eliminate_duplicates=False)
+        # fresh operators: pymoo's default SPEA2Survival is one shared object whose normalisation state would
+        # carry over from one run to the next (and break same-seed reproducibility)
+        algo = _PymooSPEA2(pop_size=self.pop_size, sampling=X0, selection=TournamentSelection(spea_binary_tournament),
+                           crossover=SBX(), mutation=PM(), survival=SPEA2Survival(normalize=True),
+                           repair=HoverRepair(run.encoding), eliminate_duplicates=False)
         return run_pymoo(run, algo)

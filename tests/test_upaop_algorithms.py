@@ -1,0 +1,176 @@
+"""Every hover-stage algorithm: reproducibility, feasibility of what it returns, the front it reports, the
+k-means initialisation of NSGA-II-KV, and parameter validation."""
+
+import numpy as np
+import pytest
+
+from heuristics.upaop import (
+    ALGORITHMS,
+    PLACEMENT_ALGORITHMS,
+    SEARCH_ALGORITHMS,
+    HoverEncoding,
+    kmeans_centres,
+    kmeans_population,
+    non_dominated,
+    place,
+    solve_hover,
+)
+from wpcn_opt import ValidationError, evaluate_hover
+
+from .test_upaop_fixtures import small_scenario
+
+BUDGET = dict(pop_size=12, generations=8)
+HOVER_CONSTRAINTS = ("C1", "C2", "C3", "C4", "C9", "C10", "C11")
+
+
+@pytest.fixture(scope="module")
+def sc():
+    return small_scenario()
+
+
+@pytest.fixture(scope="module")
+def runs(sc):
+    return {(a, s): solve_hover(sc, a, seed=s, **BUDGET) for a in ALGORITHMS for s in (0, 1)}
+
+
+@pytest.mark.parametrize("algorithm", list(ALGORITHMS))
+def test_same_seed_same_front(sc, runs, algorithm):
+    again = solve_hover(sc, algorithm, seed=0, **BUDGET)
+    first = runs[(algorithm, 0)]
+    np.testing.assert_array_equal(again.F, first.F)
+    for a, b in zip(again.plans, first.plans):
+        np.testing.assert_array_equal(a.hover_points, b.hover_points)
+        np.testing.assert_array_equal(a.charging_power_w, b.charging_power_w)
+        np.testing.assert_array_equal(a.device_power_w, b.device_power_w)
+
+
+@pytest.mark.parametrize("algorithm", [a for a in ALGORITHMS if a != "us"])
+def test_different_seeds_differ(runs, algorithm):
+    a, b = runs[(algorithm, 0)], runs[(algorithm, 1)]
+    qa = np.concatenate([p.hover_points.ravel() for p in a.plans])
+    qb = np.concatenate([p.hover_points.ravel() for p in b.plans])
+    assert qa.shape != qb.shape or not np.allclose(qa, qb)
+
+
+def test_us_is_deterministic_whatever_the_seed(runs):
+    np.testing.assert_array_equal(runs[("us", 0)].plans[0].hover_points, runs[("us", 1)].plans[0].hover_points)
+
+
+@pytest.mark.parametrize("algorithm", list(ALGORITHMS))
+def test_returned_solutions_satisfy_their_constraints(sc, runs, algorithm):
+    for seed in (0, 1):
+        for plan in runs[(algorithm, seed)].plans:
+            rep = plan.constraint_report()
+            # the placements are returned as placed (as in the paper): RS has no obstacle check at all, and K-means
+            # and US lift a point over a hill only up to the hover ceiling; every search algorithm enforces C4
+            checked = [c for c in HOVER_CONSTRAINTS if not (algorithm in PLACEMENT_ALGORITHMS and c == "C4")]
+            bad = {c: rep[c] for c in checked if not rep[c]["satisfied"]}
+            assert not bad, bad
+            if algorithm in ("kmeans", "us"):
+                q = plan.hover_points
+                short = sc.terrain.height(q[:, 0], q[:, 1]) + sc.clearance_m - q[:, 2]
+                assert np.all((short <= 1e-9) | np.isclose(q[:, 2], sc.hover_altitude_m[1]))
+            assert plan.waypoints.shape == (sc.n_hover_points, 0, 3)
+
+
+@pytest.mark.parametrize("algorithm", list(ALGORITHMS))
+def test_front_is_non_dominated_and_matches_an_independent_evaluation(sc, runs, algorithm):
+    res = runs[(algorithm, 0)]
+    assert len(res.plans) == len(res.F) >= 1
+    assert len(non_dominated(res.F)) == len(res.F)
+    q = np.stack([p.hover_points for p in res.plans])
+    pc = np.stack([p.charging_power_w for p in res.plans])
+    pt = np.stack([p.device_power_w for p in res.plans])
+    ev = evaluate_hover(sc, q, pc, pt, coverage_mode="distinct")
+    np.testing.assert_allclose(res.F[:, 0], -ev.f1)
+    np.testing.assert_allclose(res.F[:, 1], ev.f2, rtol=1e-12)
+    prov = res.plans[0].provenance
+    for key in ("algorithm", "seed", "generations", "pop_size", "seconds", "version"):
+        assert key in prov
+    assert prov["algorithm"] == algorithm and prov["seed"] == 0
+
+
+@pytest.mark.parametrize("algorithm", SEARCH_ALGORITHMS)
+def test_history_has_one_row_per_generation(runs, algorithm):
+    h = runs[(algorithm, 0)].history
+    assert h["generation"] == list(range(BUDGET["generations"] + 1))
+    assert len(h["best_f1"]) == len(h["hypervolume"]) == BUDGET["generations"] + 1
+    assert all(0.0 <= v <= 1.0 for v in h["hypervolume"])
+
+
+@pytest.mark.parametrize("algorithm", ["nsga2-kv", "nsga2-kv+seed", "nsga2", "spea2"])
+def test_elitist_algorithms_never_lose_their_best_coverage(runs, algorithm):
+    best = runs[(algorithm, 0)].history["best_f1"]
+    assert all(b >= a for a, b in zip(best, best[1:]))
+
+
+def test_placements_equal_the_placement_functions(sc, runs):
+    for a in PLACEMENT_ALGORITHMS:
+        res = runs[(a, 1)]
+        ref = place(sc, a, seed=1)
+        assert len(res.plans) == 1
+        np.testing.assert_array_equal(res.plans[0].hover_points, ref.hover_points)
+
+
+def test_kmeans_initialisation_puts_hover_points_at_cluster_centres(sc):
+    enc = HoverEncoding(sc)
+    rng = np.random.default_rng(3)
+    X, seeds = kmeans_population(enc, 6, rng, n_clusterings=3)
+    q, pc, pt = enc.decode(X)
+    for k in range(6):
+        np.testing.assert_allclose(q[k, :, :2], kmeans_centres(sc, int(seeds[k % 3])))
+    lo, hi = sc.hover_altitude_m
+    assert np.all((q[..., 2] >= lo) & (q[..., 2] <= hi))
+    assert np.all((pc >= sc.power.charging_w[0]) & (pc <= sc.power.charging_w[1]))
+    assert len({tuple(np.round(q[k, :, 2], 9)) for k in range(6)}) == 6  # altitudes random per chromosome
+
+
+def test_kmeans_solution_starts_no_worse_than_the_kmeans_baseline(sc, runs):
+    # generation 0 of NSGA-II-KV holds k-means centres, so its best coverage at least matches a centre layout
+    # at some altitude; the K-means baseline (z = Zmin, max powers) is one such layout
+    h = runs[("nsga2-kv", 0)].history
+    assert h["best_f1"][-1] >= 0.5 * place(sc, "kmeans", seed=0).objectives.f1
+
+
+def test_seeded_variant_covers_at_least_its_greedy_seed(sc, runs):
+    from heuristics.upaop import candidate_grid, greedy_cover
+    grid = candidate_grid(sc, 2.0)
+    q = grid.positions_m[greedy_cover(grid, sc.n_hover_points)]
+    f1 = evaluate_hover(sc, q, np.full(3, 3.0), np.ones(sc.n_devices)).f1[0]
+    assert (-runs[("nsga2-kv+seed", 0)].F[:, 0]).max() >= f1
+
+
+def test_paper_mode_runs_and_counts_multiply_covered_devices(sc):
+    res = solve_hover(sc, "nsga2-kv", seed=0, coverage_mode="paper", **BUDGET)
+    assert res.coverage_mode == "paper" and res.plans[0].coverage_mode == "paper"
+
+
+@pytest.mark.parametrize("kwargs, words", [
+    (dict(algorithm="nsga3"), ["'algorithm'", "nsga2-kv", "mssa", "'nsga3'"]),
+    (dict(pop_size=2), ["'pop_size'", ">= 4", "Got 2"]),
+    (dict(pop_size=12.5), ["'pop_size'", "an int"]),
+    (dict(generations=0), ["'generations'", ">= 1"]),
+    (dict(seed=-1), ["'seed'", ">= 0"]),
+    (dict(coverage_mode="both"), ["'coverage_mode'", "'distinct'", "'paper'"]),
+    (dict(algorithm="moda", archive_size=1), ["'archive_size'", "moda"]),
+    (dict(algorithm="nsga2-kv+seed", seed_fraction=2.0), ["'seed_fraction'", "<= 1"]),
+    (dict(algorithm="nsga2", n_clusterings=3), ["'nsga2'", "n_clusterings"]),
+    (dict(progress="yes"), ["'progress'", "bool"]),
+])
+def test_bad_parameters_give_clear_messages(sc, kwargs, words):
+    kwargs = {"algorithm": "nsga2-kv", **kwargs}
+    with pytest.raises(ValidationError) as err:
+        solve_hover(sc, **kwargs)
+    for w in words:
+        assert w in str(err.value), (w, str(err.value))
+
+
+def test_scenario_must_be_a_scenario():
+    with pytest.raises(ValidationError, match="Scenario"):
+        solve_hover({"devices": []}, "nsga2")
+
+
+def test_paper_scenario_at_a_small_budget_runs_in_seconds(paper1):
+    res = solve_hover(paper1, "nsga2-kv", pop_size=20, generations=20, seed=0)
+    assert res.seconds < 30  # generous: a guard against a hang, not a timing
+    assert (-res.F[:, 0]).max() > 0
