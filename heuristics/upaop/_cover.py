@@ -161,9 +161,10 @@ class CoverageBound:
                 "n_candidates": self.n_candidates, "seconds": self.seconds}
 
 
-def _drop_dominated(grid: CandidateGrid, step: float, devices_m: np.ndarray) -> np.ndarray:
+def _drop_dominated(grid: CandidateGrid, step: float, devices_m: np.ndarray, prefer: np.ndarray) -> np.ndarray:
     """Mask of candidates whose set is not a strict subset of one of their 8 grid neighbours' (such a candidate
-    can be swapped for the neighbour in any solution without losing coverage), and not a duplicate set."""
+    can be swapped for the neighbour in any solution without losing coverage), and not a duplicate set (of
+    duplicates the one with the largest ``prefer`` is kept)."""
     inc = grid.incidence.tocoo()
     pos = grid.positions_m
     counts = grid.counts
@@ -201,6 +202,7 @@ def _drop_dominated(grid: CandidateGrid, step: float, devices_m: np.ndarray) -> 
     hc = np.zeros(len(pos), dtype=np.int64)
     np.add.at(hc, inc.row, h[inc.col])
     idx = np.flatnonzero(keep)
+    idx = idx[np.argsort(-prefer[idx], kind="stable")]
     _, first = np.unique(np.column_stack([hc[idx], counts[idx]]), axis=0, return_index=True)
     out = np.zeros(len(pos), dtype=bool)
     out[idx[first]] = True
@@ -230,14 +232,21 @@ def coverage_upper_bound(scenario: Scenario, *, grid_step_m: float = DEFAULT_BOU
         n_hover_points, "n_hover_points", owner="coverage_upper_bound", lo=1)
     margin = step / np.sqrt(2.0) + 1e-9
     grid = candidate_grid(scenario, step, lift=False, radius_margin_m=margin, check_rate=False)
-    keep = _drop_dominated(grid, step, scenario.devices_m)
+    rho = np.sqrt(scenario.coverage_radius_m**2 - scenario.hover_altitude_m[0] ** 2)
+    coo = grid.incidence.tocoo()
+    d2 = ((scenario.devices_m[coo.col] - grid.positions_m[coo.row, :2]) ** 2).sum(1)
+    exact = np.bincount(coo.row, weights=d2 <= rho**2, minlength=len(grid.positions_m))  # true-radius counts
+    keep = _drop_dominated(grid, step, scenario.devices_m, exact)
     inc = grid.incidence[keep].astype(np.float64).tocsc()
     pos = grid.positions_m[keep]
+    exact = exact[keep]
     live = np.flatnonzero(np.asarray(inc.sum(axis=0)).ravel() > 0)
     a = inc[:, live].T.tocsr()  # (devices, candidates)
     nc, nd = a.shape[1], a.shape[0]
-    # variables [y (nc), x (nd)]; maximise sum x
-    c = np.concatenate([np.zeros(nc), -np.ones(nd)])
+    # variables [y (nc), x (nd)]; maximise sum x, ties towards candidates covering more with the true radius
+    # (weight eps * exact_c with eps * M * N < 1, so the optimum of sum x, and floor of the bound, are unchanged)
+    eps = 0.5 / (m * max(nd, 1) + 1)
+    c = np.concatenate([-eps * exact, -np.ones(nd)])
     cover = sparse.hstack([-a, sparse.identity(nd, format="csr")], format="csr")
     card = sparse.csr_matrix(np.concatenate([np.ones(nc), np.zeros(nd)])[None, :])
     cons = [LinearConstraint(cover, -np.inf, 0.0), LinearConstraint(card, m, m)]
@@ -247,7 +256,7 @@ def coverage_upper_bound(scenario: Scenario, *, grid_step_m: float = DEFAULT_BOU
     optimal = res.status == 0
     dual = getattr(res, "mip_dual_bound", None)
     if optimal and res.x is not None:
-        bound_val = -res.fun
+        bound_val = float(res.x[nc:].sum())
     elif dual is not None and np.isfinite(dual):
         bound_val = -dual
     else:  # no bound at all: fall back to the trivial one
@@ -259,7 +268,6 @@ def coverage_upper_bound(scenario: Scenario, *, grid_step_m: float = DEFAULT_BOU
     else:
         chosen = np.zeros((0, 3))
     # devices those positions really cover at z = Zmin, true radius
-    rho = np.sqrt(scenario.coverage_radius_m**2 - scenario.hover_altitude_m[0] ** 2)
     if len(chosen):
         d2 = ((scenario.devices_m[:, None, :] - chosen[None, :, :2]) ** 2).sum(-1)
         achieved = int((d2 <= rho**2).any(1).sum())
