@@ -19,8 +19,9 @@ from wpcn_opt._validation import check_int, check_real
 __all__ = ["CandidateGrid", "candidate_grid", "greedy_cover", "CoverageBound", "coverage_upper_bound",
            "DEFAULT_BOUND_GRID_STEP_M", "DEFAULT_GREEDY_GRID_STEP_M"]
 
-#: grid step of the bound's candidates; the bound enlarges the coverage radius by step / sqrt(2)
-DEFAULT_BOUND_GRID_STEP_M = 0.5
+#: grid step of the bound's candidates; the bound enlarges the coverage radius by step / sqrt(2).  Paper scenario 4:
+#: 1.0 m gives 559 devices in about 8 s, 0.5 m gives 553 in about 50 s (2 shared cores)
+DEFAULT_BOUND_GRID_STEP_M = 1.0
 #: grid step of the greedy placement used to seed ``nsga2-kv+seed``
 DEFAULT_GREEDY_GRID_STEP_M = 2.0
 _CHUNK = 20_000_000  # stencil entries processed at once (memory bound, about 0.5 GB of int64 temporaries)

@@ -4,6 +4,7 @@ Algorithm 1 (NSGA-II-KV), and the greedy coverage seeding of ``nsga2-kv+seed`` (
 from __future__ import annotations
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ._cover import DEFAULT_GREEDY_GRID_STEP_M, candidate_grid, greedy_cover
 from ._encoding import HoverEncoding
@@ -26,8 +27,13 @@ def kmeans_population(enc: HoverEncoding, n: int, rng: np.random.Generator, n_cl
     paper runs one clustering; with one, every chromosome starts from the same horizontal points and differs in
     altitude and powers only).  Returns ``(X, clustering_seeds)``; row ``k`` uses seed ``k % n_clusterings``.
     """
+    import sklearn.cluster  # noqa: F401  (loaded before the thread limit, so that the limit reaches its OpenMP)
+
     seeds = rng.integers(0, 2**31 - 1, size=n_clusterings)
-    centres = np.stack([kmeans_centres(enc.scenario, int(s)) for s in seeds])  # (n_clusterings, M, 2)
+    # one thread: k-means of ~1000 points is far too small for OpenMP, whose spinning threads stall on a busy
+    # machine (measured: 120 ms per clustering instead of 5 ms when sklearn was first loaded inside the limit)
+    with threadpool_limits(1):
+        centres = np.stack([kmeans_centres(enc.scenario, int(s)) for s in seeds])  # (n_clusterings, M, 2)
     X = rng.uniform(enc.xl, enc.xu, size=(n, enc.n_var))
     q = X[:, :3 * enc.m].reshape(n, enc.m, 3)
     q[..., :2] = centres[np.arange(n) % n_clusterings]
