@@ -24,6 +24,7 @@ import numpy as np
 from wpcn_opt import segment_clearance_m
 
 from ._errors import RouteNotFound
+from ._problem import curvature_bound
 
 __all__ = ["finalize_route", "route_clearance", "DEFAULT_REPAIR_BUFFER_M", "VERIFY_SPACING_M"]
 
@@ -55,7 +56,7 @@ def _lift(terrain, Q, W, margin, target, zmax, spacing_m):
     K = W.shape[1]
     for _ in range(_LIFT_ROUNDS):
         cl = route_clearance(terrain, Q, W, spacing_m)
-        bad = np.argwhere(cl < margin)
+        bad = np.argwhere(cl < margin)        # margin: (M, K+1) threshold per piece
         if bad.size == 0:
             return W, cl
         moved = False
@@ -115,30 +116,38 @@ def finalize_route(problem, W, *, repair_buffer_m: float = DEFAULT_REPAIR_BUFFER
     clearance = problem.clearance_m
     zmax = problem.hi[2]
     W = np.array(W, dtype=float)
-    target = clearance + repair_buffer_m
-    cl = route_clearance(terrain, Q, W, spacing_m)
-    report = {"repaired_pieces": int((cl < clearance).sum()), "stages": []}
-    if (cl < clearance).any():
-        report["stages"].append("lift")
-        W, cl = _lift(terrain, Q, W, clearance, target, zmax, spacing_m)
     K = W.shape[1]
-    bad_j = np.flatnonzero((cl < clearance).any(1))
+    # between two samples spacing_m apart the clearance can dip below their minimum by at most kappa s^2 / 8:
+    # ask that much more, so that any other sampling of the route finds clearance_m too.  A piece that starts or
+    # ends at a hover point with less room than that can only be held to clearance_m (its endpoint is exact).
+    dip = curvature_bound(terrain) * spacing_m ** 2 / 8.0
+    hover_c = Q[:, 2] - terrain.height(Q[:, 0], Q[:, 1])
+    thr = np.full((Q.shape[0], K + 1), clearance + dip)
+    thr[:, 0] = np.where(hover_c < clearance + dip, clearance, thr[:, 0])
+    thr[:, K] = np.where(np.roll(hover_c, -1) < clearance + dip, clearance, thr[:, K])
+    target = clearance + dip + repair_buffer_m
+    cl = route_clearance(terrain, Q, W, spacing_m)
+    report = {"repaired_pieces": int((cl < thr).sum()), "stages": [], "dip_allowance_m": dip}
+    if (cl < thr).any():
+        report["stages"].append("lift")
+        W, cl = _lift(terrain, Q, W, thr, target, zmax, spacing_m)
+    bad_j = np.flatnonzero((cl < thr).any(1))
     if bad_j.size:
         report["stages"].append("vertical")
         for j in bad_j:
             nxt = (j + 1) % Q.shape[0]
-            if cl[j, 0] < clearance:
+            if cl[j, 0] < thr[j, 0]:
                 W[j, 0, :2] = Q[j, :2]
                 W[j, 0, 2] = max(W[j, 0, 2], Q[j, 2])
-            if cl[j, K] < clearance:
+            if cl[j, K] < thr[j, K]:
                 W[j, K - 1, :2] = Q[nxt, :2]
                 W[j, K - 1, 2] = max(W[j, K - 1, 2], Q[nxt, 2])
-        W, cl = _lift(terrain, Q, W, clearance, target, zmax, spacing_m)
-    bad_j = np.flatnonzero((cl < clearance).any(1))
+        W, cl = _lift(terrain, Q, W, thr, target, zmax, spacing_m)
+    bad_j = np.flatnonzero((cl < thr).any(1))
     if bad_j.size:
         report["stages"].append("cruise")
         for j in bad_j:
-            if not _cruise(terrain, Q, W, j, problem.slabs, clearance, repair_buffer_m, zmax, spacing_m):
+            if not _cruise(terrain, Q, W, j, problem.slabs, clearance + dip, repair_buffer_m, zmax, spacing_m):
                 raise RouteNotFound(
                     f"No collision-free route found for segment {j} (hover point {j} -> "
                     f"{(j + 1) % Q.shape[0]}): its best route comes {float(cl[j].min()):.3g} m from the terrain, "
@@ -146,8 +155,8 @@ def finalize_route(problem, W, *, repair_buffer_m: float = DEFAULT_REPAIR_BUFFER
                     f"higher than Zmax - clearance_m = {zmax - clearance:g} m or K < 2.",
                     segment=int(j), clearance_m=float(cl[j].min()))
         cl = route_clearance(terrain, Q, W, spacing_m)
-    worst = np.unravel_index(int(np.argmin(cl)), cl.shape)
-    if cl[worst] < clearance:
+    worst = np.unravel_index(int(np.argmin(cl - thr)), cl.shape)
+    if cl[worst] < thr[worst]:
         j = int(worst[0])
         raise RouteNotFound(f"No collision-free route found for segment {j}: it comes {float(cl[worst]):.3g} m "
                             f"from the terrain, below the clearance margin {clearance:g} m.",
