@@ -9,12 +9,12 @@ optional hover-point NLP), python-fcl collision verification.  Imports ``wpcn_op
 from ._powers import optimal_powers, power_bounds
 from ._refine import RefineRefused, refine
 from ._report import PartReport, RefineReport
-from ._routes import staircase_waypoints
+from ._routes import lifted_waypoints, staircase_waypoints
 from ._status import CVXPY_STATUS, IPOPT_STATUS, OUTCOMES, SCIPY_STATUS, STATUSES, map_status
 from ._verify import VerifyResult, verify
 from ._waypoint_nlp import WaypointNLP
 from ._waypoints import optimal_waypoints
 
 __all__ = ["refine", "RefineRefused", "RefineReport", "PartReport", "verify", "VerifyResult", "optimal_powers",
-           "power_bounds", "optimal_waypoints", "staircase_waypoints", "WaypointNLP", "STATUSES", "OUTCOMES",
-           "CVXPY_STATUS", "IPOPT_STATUS", "SCIPY_STATUS", "map_status"]
+           "power_bounds", "optimal_waypoints", "staircase_waypoints", "lifted_waypoints", "WaypointNLP",
+           "STATUSES", "OUTCOMES", "CVXPY_STATUS", "IPOPT_STATUS", "SCIPY_STATUS", "map_status"]

@@ -10,7 +10,21 @@ from wpcn_opt._validation import check_int, check_real
 
 from ._bounds import curvature_bound, sample_dip_m
 
-__all__ = ["staircase_waypoints"]
+__all__ = ["staircase_waypoints", "lifted_waypoints"]
+
+
+def lifted_waypoints(scenario, hover_points, n_waypoints: int, *, margin_m: float,
+                     headroom_m: float = 1.0) -> np.ndarray:
+    """(M, K, 3) waypoints evenly along each straight segment, each lifted to at least
+    ``Ob + margin + headroom`` (within the altitude bounds).  Not collision-free in general (the pieces between
+    waypoints may still cut a hill); a warm start for the waypoint NLP."""
+    k = check_int(n_waypoints, "n_waypoints", owner="lifted_waypoints", lo=1)
+    q = np.asarray(hover_points, float)
+    t = (np.arange(1, k + 1) / (k + 1))[None, :, None]
+    w = q[:, None, :] + t * (np.roll(q, -1, axis=0) - q)[:, None, :]
+    ob = scenario.terrain.height(w[..., 0], w[..., 1])
+    w[..., 2] = np.clip(np.maximum(w[..., 2], ob + margin_m + headroom_m), *scenario.waypoint_altitude_m)
+    return w
 
 
 def staircase_waypoints(scenario, hover_points, n_waypoints: int, *, margin_m: float,

@@ -28,13 +28,13 @@ from ._bounds import curvature_bound, sample_dip_m
 
 __all__ = ["WaypointNLP", "DEFAULT_RHO", "DEFAULT_SAMPLE_SPACING_M", "DEFAULT_EPS_M"]
 
-#: spacing-regulariser weight rho, 1/m (DESIGN.md 10 uses 0.1 as an example; 0.01 keeps IPOPT's iteration
-#: count as low and moves the length optimum by well under 0.1%, measured in benchmarks/bench_refine.py)
-DEFAULT_RHO = 0.01
+#: spacing-regulariser weight rho, 1/m (the value of DESIGN.md 10).  Measured on a scenario-4 plan: rho = 0.1
+#: needs 2-3 times fewer IPOPT iterations than 0.01 and moves the tour length by about 1e-6 relative
+DEFAULT_RHO = 0.1
 #: largest distance between clearance samples along a piece, m (dip bound ~0.04 m on the paper terrain)
 DEFAULT_SAMPLE_SPACING_M = 4.0
-#: smoothing of the Euclidean norm, m
-DEFAULT_EPS_M = 1e-3
+#: smoothing of the Euclidean norm, m (adds at most eps^2 / (2 l) to a piece of length l)
+DEFAULT_EPS_M = 1e-2
 #: samples over ground lower than this at the warm start start inactive (constraint generation adds them back
 #: if a solve violates them); waypoints never fly below Zmin = 5 m, so lower ground cannot bind at margin 0.5
 PRUNE_M = 3.0
@@ -60,7 +60,8 @@ class WaypointNLP:
     with sample counts sized from the warm start ``waypoints0 (M, K, 3)``."""
 
     def __init__(self, scenario, hover_points, waypoints0, *, margin_m, rho=DEFAULT_RHO,
-                 spacing_m=DEFAULT_SAMPLE_SPACING_M, eps_m=DEFAULT_EPS_M):
+                 spacing_m=DEFAULT_SAMPLE_SPACING_M, eps_m=DEFAULT_EPS_M, free_hover=False, hover_trust_m=0.0,
+                 frozen_hover=None):
         import casadi as ca
 
         t0 = time.perf_counter()
@@ -87,12 +88,19 @@ class WaypointNLP:
         self.length_cap_m = cap
         nxt = np.roll(np.arange(n_nodes), -1)
 
-        x = ca.MX.sym("w", n_wp * 3)
-        xm = ca.reshape(x, 3, n_wp).T
+        self.free_hover = bool(free_hover)
+        hover_node = np.flatnonzero(~node_is_wp)
+        x = ca.MX.sym("x", n_wp * 3 + (m * 3 if free_hover else 0))
+        xm = ca.reshape(x[: n_wp * 3], 3, n_wp).T
         sel = _sparse(wp_node, np.arange(n_wp), np.ones(n_wp), (n_nodes, n_wp))
-        const = np.zeros((n_nodes, 3))
-        const[~node_is_wp] = q
-        nodes = ca.mtimes(sel, xm) + ca.DM(const)
+        if free_hover:
+            self.q_sym = ca.reshape(x[n_wp * 3:], 3, m).T
+            nodes = ca.mtimes(sel, xm) + ca.mtimes(_sparse(hover_node, np.arange(m), np.ones(m), (n_nodes, m)),
+                                                   self.q_sym)
+        else:
+            const = np.zeros((n_nodes, 3))
+            const[~node_is_wp] = q
+            nodes = ca.mtimes(sel, xm) + ca.DM(const)
         diff = _sparse(np.r_[np.arange(n_nodes), np.arange(n_nodes)], np.r_[nxt, np.arange(n_nodes)],
                        np.r_[np.ones(n_nodes), -np.ones(n_nodes)], (n_nodes, n_nodes))
         d = ca.mtimes(diff, nodes)  # piece p: node p -> node p+1 (cyclic)
@@ -117,11 +125,13 @@ class WaypointNLP:
             pieces.append(np.full(t.size, p_))
             reqs.append(self.margin_m + SAFETY_M + sample_dip_m(self.kappa, h))
         t, piece = np.concatenate(ts), np.concatenate(pieces)
-        self._sample_a = np.r_[wp_node, piece]            # node each sample interpolates from ...
-        self._sample_b = np.r_[wp_node, nxt[piece]]       # ... and to
-        self._sample_t = np.r_[np.zeros(n_wp), t]
-        self._sample_piece = np.r_[wp_node, piece]
-        self._req = np.r_[np.full(n_wp, self.nlp_margin_m), np.concatenate(reqs)]
+        own = np.r_[wp_node, hover_node] if free_hover else wp_node   # node samples (t = 0)
+        own_req = np.r_[np.full(n_wp, self.nlp_margin_m), np.full(m if free_hover else 0, self.margin_m + SAFETY_M)]
+        self._sample_a = np.r_[own, piece]            # node each sample interpolates from ...
+        self._sample_b = np.r_[own, nxt[piece]]       # ... and to
+        self._sample_t = np.r_[np.zeros(own.size), t]
+        self._sample_piece = np.r_[own, piece]
+        self._req = np.r_[own_req, np.concatenate(reqs)]
         self._q, self._node_is_wp, self._n_nodes = q, node_is_wp, n_nodes
         self._nodes, self._sq, self._rho, self._eps = nodes, sq, rho, eps_m
         self.n_samples = int(self._sample_t.size)
@@ -133,9 +143,23 @@ class WaypointNLP:
         zlo, zhi = scenario.waypoint_altitude_m
         self.lbx = np.tile([x0, y0, zlo], n_wp)
         self.ubx = np.tile([x1, y1, zhi], n_wp)
-        self.x0 = np.clip(w0.reshape(-1), self.lbx, self.ubx)
-        self._x, self._f = x, objective
-        self.n_variables = n_wp * 3
+        x0v = w0.reshape(-1)
+        if free_hover:
+            hz0, hz1 = scenario.hover_altitude_m
+            tr = float(hover_trust_m)
+            qlo = np.column_stack([np.maximum(q[:, 0] - tr, x0), np.maximum(q[:, 1] - tr, y0),
+                                   np.maximum(q[:, 2] - tr, hz0)])
+            qhi = np.column_stack([np.minimum(q[:, 0] + tr, x1), np.minimum(q[:, 1] + tr, y1),
+                                   np.minimum(q[:, 2] + tr, hz1)])
+            if frozen_hover is not None:
+                qlo[frozen_hover], qhi[frozen_hover] = q[frozen_hover], q[frozen_hover]
+            self.lbx = np.r_[self.lbx, np.minimum(qlo, q).reshape(-1)]
+            self.ubx = np.r_[self.ubx, np.maximum(qhi, q).reshape(-1)]
+            x0v = np.r_[x0v, q.reshape(-1)]
+        self.x0 = np.clip(x0v, self.lbx, self.ubx)
+        self._x, self._f, self._length_objective = x, objective, objective
+        self._extra_g, self._extra_lb, self._extra_ub = None, np.zeros(0), np.zeros(0)
+        self.n_variables = int(self.x0.size)
         self._build()
         self.build_seconds = time.perf_counter() - t0
 
@@ -157,15 +181,31 @@ class WaypointNLP:
         ob = 0
         for o in self.scenario.obstacles:
             ob = ob + o.height * ca.exp(-((px - o.x) / o.spread_x) ** 2 - ((py - o.y) / o.spread_y) ** 2)
-        self._g = ca.vertcat(pz - ob, self._sq)
-        self.lbg = np.r_[self._req[idx], np.zeros(self._n_nodes)]
-        self.ubg = np.r_[np.full(n, np.inf), self.length_cap_m ** 2]
+        parts = [pz - ob, self._sq] + ([self._extra_g] if self._extra_g is not None else [])
+        self._g = ca.vertcat(*parts)
+        self.lbg = np.r_[self._req[idx], np.zeros(self._n_nodes), self._extra_lb]
+        self.ubg = np.r_[np.full(n, np.inf), self.length_cap_m ** 2, self._extra_ub]
         self.n_clearance = n
         self.n_constraints = int(self._g.shape[0])
 
+    def _core(self, x) -> np.ndarray:
+        """The waypoint (and hover) part of a variable vector; subclasses with extra variables strip them."""
+        return np.asarray(x, float)
+
+    def _hover_of(self, xc):
+        if not self.free_hover:
+            return self._q
+        n = self.m * self.k * 3
+        return np.clip(xc[n:], self.lbx[n:xc.size], self.ubx[n:xc.size]).reshape(self.m, 3)
+
+    def hover_points(self, x) -> np.ndarray:
+        """(M, 3) hover points of a variable vector (the fixed ones unless ``free_hover``)."""
+        return self._hover_of(self._core(x))
+
     def nodes(self, x) -> np.ndarray:
-        w = np.asarray(x, float).reshape(self.m, self.k, 3)
-        return np.concatenate([self._q[:, None, :], w], axis=1).reshape(-1, 3)
+        xc = self._core(x)
+        w = xc[: self.m * self.k * 3].reshape(self.m, self.k, 3)
+        return np.concatenate([self._hover_of(xc)[:, None, :], w], axis=1).reshape(-1, 3)
 
     def sample_clearance(self, x) -> np.ndarray:
         """``z - Ob`` at every sample (active or not) of the variable vector ``x``."""
@@ -188,7 +228,7 @@ class WaypointNLP:
         seconds (summed over rounds), rounds, objective and the worst clearance shortfall over all samples."""
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": int(max_iter),
                 "ipopt.tol": float(tol), "ipopt.max_wall_time": float(max_seconds),
-                "ipopt.mu_strategy": "adaptive", "error_on_fail": False}
+                "ipopt.mu_strategy": "monotone", "error_on_fail": False}
         x, iters, secs, rounds = self.x0, 0, 0.0, 0
         status, obj = "not_run", float("nan")
         for _ in range(max_rounds):
@@ -212,7 +252,8 @@ class WaypointNLP:
 
     def waypoints(self, x) -> np.ndarray:
         """(M, K, 3) waypoints of a variable vector, clipped into the box bounds."""
-        return np.clip(np.asarray(x, float).reshape(-1), self.lbx, self.ubx).reshape(self.m, self.k, 3)
+        n = self.m * self.k * 3
+        return np.clip(self._core(x)[:n], self.lbx[:n], self.ubx[:n]).reshape(self.m, self.k, 3)
 
     def scipy_functions(self):
         """(f, grad, g, jac) numpy callables of the same formulation (exact CasADi derivatives), for a peer."""

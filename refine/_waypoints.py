@@ -10,7 +10,7 @@ import numpy as np
 from wpcn_opt import Plan
 
 from ._report import PartReport
-from ._routes import staircase_waypoints
+from ._routes import lifted_waypoints
 from ._status import IPOPT_STATUS, map_status
 from ._verify import verify
 from ._waypoint_nlp import DEFAULT_RHO, DEFAULT_SAMPLE_SPACING_M, WaypointNLP
@@ -39,9 +39,10 @@ def optimal_waypoints(plan: Plan, *, margin_m: float, input_ok: bool, rho: float
             rep.reason = "the plan has no waypoints (K = 0) and its straight tour is verified: nothing to optimise"
             rep.seconds = time.perf_counter() - t0
             return plan, rep
-        # a colliding straight tour: repair it from the conservative staircase route with REPAIR_WAYPOINTS
-        warm = staircase_waypoints(plan.scenario, plan.hover_points, REPAIR_WAYPOINTS, margin_m=margin_m)
-        rep.details["warm_start"] = f"staircase route, K = {REPAIR_WAYPOINTS}"
+        # a colliding straight tour: repair it with REPAIR_WAYPOINTS per segment, warm-started from the
+        # straight tour with its waypoints lifted over the terrain (the NLP handles an infeasible start)
+        warm = lifted_waypoints(plan.scenario, plan.hover_points, REPAIR_WAYPOINTS, margin_m=margin_m)
+        rep.details["warm_start"] = f"lifted straight tour, K = {REPAIR_WAYPOINTS}"
     try:
         nlp = WaypointNLP(plan.scenario, plan.hover_points, warm, margin_m=margin_m, rho=rho,
                           spacing_m=spacing_m)
