@@ -164,6 +164,20 @@ def test_atomic_write_keeps_old_file_on_failure(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["keep.json"]
 
 
+def test_atomic_write_gives_normal_file_mode(tmp_path):
+    import os
+    import stat
+    mask = os.umask(0o022)
+    try:
+        f = write_json_atomic(tmp_path / "m.json", {"a": 1})
+        assert stat.S_IMODE(f.stat().st_mode) == 0o644
+        os.chmod(f, 0o640)
+        write_json_atomic(f, {"a": 2})  # an existing file keeps its mode
+        assert stat.S_IMODE(f.stat().st_mode) == 0o640
+    finally:
+        os.umask(mask)
+
+
 def test_cli_scenario_place_evaluate_end_to_end(tmp_path, capsys):
     s, p, r = tmp_path / "s.json", tmp_path / "p.json", tmp_path / "r.json"
     assert main(["scenario", "paper-1", "--seed", "4", "-o", str(s)]) == 0

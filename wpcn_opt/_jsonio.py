@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ._errors import ValidationError
 
-__all__ = ["read_json", "write_json_atomic", "write_text_atomic", "dumps"]
+__all__ = ["read_json", "write_json_atomic", "write_text_atomic", "dumps", "replace_atomic"]
 
 #: refuse files larger than this; a scenario of 100k devices is about 5 MB
 MAX_JSON_BYTES = 256 * 1024 * 1024
@@ -42,6 +42,23 @@ def dumps(obj, indent: int | None = 1) -> str:
     return json.dumps(obj, indent=indent, allow_nan=False)
 
 
+def _new_file_mode(path: Path) -> int:
+    """The mode a plainly created file would get: the old file's, else 0o666 less the umask (mkstemp's
+    temporary files are 0o600, which must not leak into the result)."""
+    try:
+        return path.stat().st_mode & 0o7777
+    except OSError:
+        mask = os.umask(0)
+        os.umask(mask)
+        return 0o666 & ~mask
+
+
+def replace_atomic(tmp, path: Path) -> None:
+    """Give the temporary file its final mode and rename it onto ``path``."""
+    os.chmod(tmp, _new_file_mode(path))
+    os.replace(tmp, path)
+
+
 def write_text_atomic(path, text: str) -> Path:
     """Write ``text`` to a temporary file beside ``path`` and rename it into place (never half-written)."""
     path = Path(path)
@@ -54,7 +71,7 @@ def write_text_atomic(path, text: str) -> Path:
             fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        replace_atomic(tmp, path)
     except BaseException:
         try:
             os.unlink(tmp)

@@ -14,6 +14,7 @@ import numpy as np
 
 from ._errors import ValidationError
 from ._evaluate import tour_nodes
+from ._jsonio import replace_atomic
 from ._plan import Plan
 
 __all__ = ["PLOT_KINDS", "plot_coverage_map", "plot_trajectory_3d", "plot_altitude_profile",
@@ -218,7 +219,7 @@ def save_figure(fig, path, dpi: int = 150) -> Path:
     os.close(fd)
     try:
         fig.savefig(tmp, format=fmt, dpi=dpi, bbox_inches="tight")
-        os.replace(tmp, path)
+        replace_atomic(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)

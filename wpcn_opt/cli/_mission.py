@@ -18,7 +18,9 @@ def register(sub) -> None:
                                    "then print a summary table.")
     p.add_argument("scenario", help="scenario file or built-in name paper-1 .. paper-6")
     p.add_argument("-o", "--output", metavar="FILE", required=True, help="output plan file (JSON)")
-    p.add_argument("--seed", type=int, default=0, help="seed of every stage (and of built-in device positions)")
+    p.add_argument("--seed", type=int, default=0, help="seed of every stage (default 0)")
+    p.add_argument("--scenario-seed", type=int, default=0,
+                   help="seed of the device positions of a built-in scenario (default 0)")
     p.add_argument("--mode", choices=COVERAGE_MODES, default="distinct", help="coverage mode (default distinct)")
     p.add_argument("--hover-algorithm", default="nsga2-kv", help="hover-stage algorithm (default nsga2-kv)")
     p.add_argument("--hover-pop", type=int, default=50, help="hover-stage population (default 50)")
@@ -64,7 +66,7 @@ def _plan(args) -> int:
                             route_algorithm=route, n_waypoints=args.waypoints, route_pop_size=args.route_pop,
                             route_iterations=args.route_iterations, refine=not args.no_refine,
                             refine_hover=args.refine_hover, coverage_mode=args.mode, seed=args.seed)
-    scenario = load_scenario(args.scenario, seed=args.seed)
+    scenario = load_scenario(args.scenario, seed=args.scenario_seed)
     for path in (args.output, args.report):
         if path and not (Path(path).parent if str(Path(path).parent) else Path(".")).is_dir():
             raise ValidationError(f"Cannot write '{path}': the folder '{Path(path).parent}' does not exist.")
