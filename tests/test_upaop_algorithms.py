@@ -174,3 +174,9 @@ def test_paper_scenario_at_a_small_budget_runs_in_seconds(paper1):
     res = solve_hover(paper1, "nsga2-kv", pop_size=20, generations=20, seed=0)
     assert res.seconds < 30  # generous: a guard against a hang, not a timing
     assert (-res.F[:, 0]).max() > 0
+
+
+def test_progress_bar_runs_and_changes_nothing(sc, runs, capsys):
+    res = solve_hover(sc, "nsga2", seed=0, progress=True, **BUDGET)
+    np.testing.assert_array_equal(res.F, runs[("nsga2", 0)].F)
+    assert "nsga2" in capsys.readouterr().err  # tqdm writes its bar to stderr
