@@ -150,3 +150,14 @@ def test_escape_and_penalty_handle_a_hill_on_the_straight_line(paper4):
     r = solve_route(plan, K=6, pop_size=12, iterations=20, seed=1)
     assert _independent_clearance(r.plan) >= paper4.clearance_m
     assert r.ratio < 1.05
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("k", [1, 4])
+def test_paper_budget_route_is_near_its_lower_bound(k):
+    """The paper's budget (pop 50, 300 iterations, K = 10) on K-means hover points: collision-free and within
+    1 % of the straight-line tour, which no route can beat."""
+    sc = Scenario.paper(k, seed=0)
+    r = solve_route(place(sc, "kmeans", seed=0), seed=0)
+    assert _independent_clearance(r.plan) >= sc.clearance_m
+    assert 1.0 <= r.ratio < 1.01
