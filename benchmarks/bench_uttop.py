@@ -8,6 +8,7 @@ resumes; delete benchmarks/results/uttop.json to start afresh):
 - ``normal``: the comparison algorithms started from PSO-NGDP's Eq. 17 initialisation (an ablation that isolates
   the operators), fewer seeds;
 - ``tsp``: PSO-NGDP with the tour ordered as a TSP first (f3 with and without ordering);
+- ``ablation``: PSO-NGDP with per-particle selection and bests (``segment_wise=False``), fewer seeds;
 - ``sweep``: K = 5, 15, 20 for PSO-NGDP and PSO (K = 10 is ``main``), fewer seeds.
 
 Per run: f3 (verified collision-free, 0.25 m sampling), f3 / straight-line tour of the flown order (its lower
@@ -70,6 +71,9 @@ def jobs(parts, seeds, small_seeds):
             for a in COMPARISONS:
                 for s in range(small_seeds):
                     yield f"normal|{k}|{a}|{s}", k, a, s, 10, "as-is", {"init": "normal"}
+        if "ablation" in parts:
+            for s in range(small_seeds):
+                yield f"ablation|{k}|pso-ngdp|{s}", k, "pso-ngdp", s, 10, "as-is", {"segment_wise": False}
         if "sweep" in parts:
             for K in (5, 15, 20):
                 for a in ("pso-ngdp", "pso"):
@@ -110,6 +114,7 @@ def report(data, iterations):
                f"{runs.get(f'main|{k}|pso-ngdp|0', {}).get('straight_f3', float('nan')):.1f} m)", ""]
         rows = []
         for prefix, algs, label in (("main", tuple(ALGORITHMS), ""), ("normal", COMPARISONS, " (Eq. 17 start)"),
+                                    ("ablation", ("pso-ngdp",), " per-particle (segment_wise=False)"),
                                     ("tsp", ("pso-ngdp",), " + TSP order")):
             for a in algs:
                 g = group(prefix, k, a)
