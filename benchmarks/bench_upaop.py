@@ -28,7 +28,7 @@ from wpcn_opt import Scenario, __version__
 from wpcn_opt._jsonio import write_json_atomic, write_text_atomic
 
 OUT = Path(__file__).parent / "results" / "upaop"
-METRICS = ("cwms_f1", "cwms_f2", "tems_f1", "tems_f2", "hypervolume", "seconds")
+METRICS = ("cwms_f1", "cwms_f2", "tems_f1", "tems_f2", "hypervolume", "seconds", "cpu_seconds")
 
 
 def stats(values) -> dict:
@@ -43,7 +43,7 @@ def summarise(runs, bounds) -> list:
                   key=lambda k: (k[0], list(ALGORITHMS).index(k[1])))
     for sc, alg in keys:
         rs = [r for r in runs if r["scenario"] == sc and r["algorithm"] == alg]
-        row = {"scenario": sc, "algorithm": alg, **{m: stats([r[m] for r in rs]) for m in METRICS}}
+        row = {"scenario": sc, "algorithm": alg, **{m: stats([r[m] for r in rs]) for m in METRICS if m in rs[0]}}
         b = bounds.get(str(sc))
         if b:
             row["cwms_share_of_bound"] = stats([r["cwms_f1"] / b["bound"] for r in rs])
@@ -63,7 +63,7 @@ def markdown(summary, bounds, meta) -> str:
                      f"{b['grid_step_m']} m, {'optimal' if b['optimal'] else b['status']}, {b['seconds']:.1f} s)")
     lines.append("")
     hdr = ["scenario", "algorithm", "CWMS f1", "CWMS f2 (s)", "CWMS % of bound", "TEMS f1", "TEMS f2 (s)",
-           "hypervolume", "seconds"]
+           "hypervolume", "seconds", "CPU s"]
     lines.append("| " + " | ".join(hdr) + " |")
     lines.append("|" + "---|" * len(hdr))
 
@@ -76,7 +76,8 @@ def markdown(summary, bounds, meta) -> str:
             str(r["scenario"]), r["algorithm"], cell(r["cwms_f1"], ".1f"), cell(r["cwms_f2"], ".0f"),
             f"{100 * share['mean']:.1f}%" if share else "-", cell(r["tems_f1"], ".1f"), cell(r["tems_f2"], ".0f"),
             cell(r["hypervolume"], ".4f"), f"{r['seconds']['mean']:.2f} [{r['seconds']['min']:.2f}, "
-                                           f"{r['seconds']['max']:.2f}]"]) + " |")
+                                           f"{r['seconds']['max']:.2f}]",
+            f"{r['cpu_seconds']['mean']:.2f}" if "cpu_seconds" in r else "-"]) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -117,15 +118,15 @@ def main(argv=None) -> int:
             # untimed warm-up: first-call costs (imports, e.g. scikit-learn's 1-2 s) are not the algorithm's
             solve_hover(sc, alg, pop_size=args.pop, generations=1, seed=0, coverage_mode=args.mode)
             for seed in seeds:
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 res = solve_hover(sc, alg, pop_size=args.pop, generations=args.generations, seed=seed,
                                   coverage_mode=args.mode)
-                wall = time.perf_counter() - t0
+                wall, cpu = time.perf_counter() - t0, time.process_time() - c0
                 cw, te = select(res, "cwms"), select(res, "tems")
                 runs.append({"scenario": k, "algorithm": alg, "seed": seed, "cwms_f1": cw.objectives.f1,
                              "cwms_f2": cw.objectives.f2, "tems_f1": te.objectives.f1, "tems_f2": te.objectives.f2,
                              "hypervolume": res.hypervolume, "front_size": len(res.plans), "seconds": res.seconds,
-                             "wall_seconds": wall, "front": res.F.tolist()})
+                             "wall_seconds": wall, "cpu_seconds": cpu, "front": res.F.tolist()})
                 print(f"scenario {k} {alg:14s} seed {seed}: CWMS {cw.objectives.f1:.0f} / {cw.objectives.f2:.0f} s, "
                       f"TEMS {te.objectives.f1:.0f} / {te.objectives.f2:.0f} s, HV {res.hypervolume:.4f}, "
                       f"{res.seconds:.2f} s", flush=True)
