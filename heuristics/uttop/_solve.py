@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wpcn_opt import Plan, ValidationError
+from wpcn_opt import Plan, ValidationError, tour_length_m
 from wpcn_opt._validation import check_array, check_bool, check_choice, check_int
 
 from ._cs import CS
@@ -96,7 +96,7 @@ def solve_route(plan: Plan, *, K: int = 10, algorithm: str = "pso-ngdp", pop_siz
     problem = RouteProblem(base, K, **(problem_options or {}))
     outcome = alg.solve(problem, seed, progress=progress)
     W, repair = finalize_route(problem, outcome.best_x)
-    f3 = float(tour_length_m_of(base.hover_points, W))
+    f3 = float(tour_length_m(base.hover_points, W))
     seconds = time.perf_counter() - t0
     straight = tour_length(base.hover_points)
     straight_as_is = tour_length(plan.hover_points)
@@ -117,11 +117,6 @@ def solve_route(plan: Plan, *, K: int = 10, algorithm: str = "pso-ngdp", pop_siz
                        straight_f3=straight, straight_f3_as_is=straight_as_is, permutation=perm,
                        min_clearance_m=repair["min_clearance_m"], n_evaluations=outcome.n_evaluations,
                        repair=repair)
-
-
-def tour_length_m_of(Q, W) -> float:
-    from wpcn_opt import tour_length_m
-    return float(tour_length_m(Q, W))
 
 
 def route_hover_points(scenario, hover_points, *, charging_power_w=None, device_power_w=None,
