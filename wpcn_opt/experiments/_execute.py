@@ -37,6 +37,30 @@ def library_versions() -> dict:
     return out
 
 
+def _one_blas_thread():
+    """Run a trial with one BLAS/OpenMP thread: trials are the unit of parallelism, and a BLAS reduction's
+    summation order depends on its thread count, so this makes a trial's numbers the same bit for bit on a
+    local worker, a Dask worker or in-process (scikit-learn's ``threadpoolctl``)."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - scikit-learn brings it
+        import contextlib
+        return contextlib.nullcontext()
+    _load_thread_pools()
+    return threadpool_limits(limits=1)
+
+
+@functools.lru_cache(maxsize=1)
+def _load_thread_pools():
+    """threadpoolctl limits only libraries already loaded: load BLAS (numpy, scipy) and scikit-learn's OpenMP
+    runtime (k-means) first, or the first trial in a process would run k-means with every core."""
+    for name in ("numpy", "scipy.linalg", "sklearn.cluster"):
+        try:
+            importlib.import_module(name)
+        except ImportError:  # pragma: no cover
+            pass
+
+
 def _now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="seconds")
 
@@ -143,7 +167,8 @@ def run_trial(payload: dict) -> dict:
             "pid": os.getpid(), "started_at": started}
     t0 = time.perf_counter()
     try:
-        out = _KINDS[payload["definition"]["kind"]](payload)
+        with _one_blas_thread():
+            out = _KINDS[payload["definition"]["kind"]](payload)
         out.update(status="ok", error=None, traceback=None)
     except Exception as exc:  # a failing trial is a result, not a crash of the run
         out = {"status": "failed", "error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc(),

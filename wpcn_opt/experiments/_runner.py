@@ -61,6 +61,32 @@ class _InProcess:
         pass
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # pragma: no cover
+        return True
+    try:  # a killed coordinator not yet reaped by its parent is a zombie
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return True
+
+
+def _watch_coordinator(pid: int, period_s: float = 1.0) -> None:
+    """Worker initializer: exit when the coordinating process is gone (a killed run leaves no orphans)."""
+    import threading
+
+    def watch():
+        while True:
+            time.sleep(period_s)
+            if not _alive(pid):
+                os._exit(3)
+    threading.Thread(target=watch, daemon=True, name="wpcn-watch-coordinator").start()
+
+
 class _Local:
     def __init__(self, workers: int):
         methods = mp.get_all_start_methods()
@@ -68,7 +94,11 @@ class _Local:
         self.capacity = workers
         self.kind = "local"
         self.name = f"{workers} local worker process{'es' if workers > 1 else ''}"
-        self._pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=self._ctx)
+        self._pool = self._new_pool()
+
+    def _new_pool(self):
+        return cf.ProcessPoolExecutor(max_workers=self.capacity, mp_context=self._ctx, initializer=_watch_coordinator,
+                                      initargs=(os.getpid(),))
 
     def submit(self, payload):
         return self._pool.submit(run_trial, payload)
@@ -78,7 +108,7 @@ class _Local:
 
     def restart(self):
         self._pool.shutdown(wait=False, cancel_futures=True)
-        self._pool = cf.ProcessPoolExecutor(max_workers=self.capacity, mp_context=self._ctx)
+        self._pool = self._new_pool()
 
     def close(self, cancel=False, futures=()):
         self._pool.shutdown(wait=not cancel, cancel_futures=True)

@@ -32,8 +32,8 @@ SWEEP_SCENARIO_PARAMS = {
     "n_devices": int, "n_hover_points": int, "coverage_radius_m": float, "altitude_max_m": float,
     "obstacle_height_scale": float,
 }
-_SHORT = {"n_devices": "N", "n_hover_points": "M", "coverage_radius_m": "dmax", "altitude_max_m": "Zmax",
-          "obstacle_height_scale": "hx", "n_waypoints": "K"}
+_SHORT = {"n_devices": "N", "n_hover_points": "M", "n_waypoints": "K", "coverage_radius_m": "dmax",
+          "altitude_max_m": "Zmax", "obstacle_height_scale": "hx"}
 _PAPER = re.compile(r"^paper-([1-6])$")
 
 
@@ -77,7 +77,9 @@ def scenario_label(variant: dict, extra: dict | None = None) -> str:
     """Short readable label: ``paper-1`` or ``paper-1 N=2000 dmax=25``."""
     params = dict(variant.get("params") or {})
     params.update(extra or {})
-    bits = [f"{_SHORT.get(k, k)}={_num(v)}" for k, v in sorted(params.items())]
+    rank = list(_SHORT)
+    keys = sorted(params, key=lambda k: (rank.index(k) if k in rank else len(rank), k))
+    bits = [f"{_SHORT.get(k, k)}={_num(params[k])}" for k in keys]
     return " ".join([variant["name"], *bits])
 
 

@@ -76,6 +76,14 @@ class ResultStore:
             raise ValidationError(f"Cannot open result store '{self.path}': {exc}.") from None
         self.conn.row_factory = sqlite3.Row
         try:
+            tables = {r[0] for r in self.conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+            if tables:  # an existing database: only ever touch our own
+                fmt = (self.conn.execute("SELECT value FROM meta WHERE name = 'format'").fetchall()
+                       if "meta" in tables else [])
+                if [tuple(r) for r in fmt] != [(STORE_FORMAT,)]:
+                    self.conn.close()
+                    raise ValidationError(f"'{self.path}' is not a {STORE_FORMAT} v{STORE_VERSION} store "
+                                          f"(it holds other tables: {sorted(tables)[:5]}).")
             if not readonly:
                 self.conn.execute("PRAGMA journal_mode=WAL")
                 self.conn.execute("PRAGMA synchronous=FULL")
