@@ -6,6 +6,7 @@ optional hover-point NLP), python-fcl collision verification.  Imports ``wpcn_op
 - ``optimal_powers(plan) -> (Plan, PartReport)``
 """
 
+from ._order import optimal_order, shortest_order
 from ._powers import optimal_powers, power_bounds
 from ._refine import RefineRefused, refine
 from ._report import PartReport, RefineReport
@@ -16,5 +17,6 @@ from ._waypoint_nlp import WaypointNLP
 from ._waypoints import optimal_waypoints
 
 __all__ = ["refine", "RefineRefused", "RefineReport", "PartReport", "verify", "VerifyResult", "optimal_powers",
-           "power_bounds", "optimal_waypoints", "staircase_waypoints", "lifted_waypoints", "WaypointNLP",
-           "STATUSES", "OUTCOMES", "CVXPY_STATUS", "IPOPT_STATUS", "SCIPY_STATUS", "map_status"]
+           "power_bounds", "optimal_order", "shortest_order", "optimal_waypoints", "staircase_waypoints",
+           "lifted_waypoints", "WaypointNLP", "STATUSES", "OUTCOMES", "CVXPY_STATUS", "IPOPT_STATUS",
+           "SCIPY_STATUS", "map_status"]

@@ -30,7 +30,7 @@ from ._powers import optimal_powers, power_bounds
 from ._report import PartReport
 from ._status import IPOPT_STATUS, map_status
 from ._verify import verify
-from ._waypoint_nlp import DEFAULT_RHO, DEFAULT_SAMPLE_SPACING_M, WaypointNLP
+from ._waypoint_nlp import DEFAULT_RHO, DEFAULT_SAMPLE_SPACING_M, WaypointNLP, _sparse
 from ._waypoints import LENGTH_TOL_M, optimal_waypoints
 
 __all__ = ["optimal_hover", "HoverNLP", "DEFAULT_TRUST_M"]
@@ -68,9 +68,8 @@ class HoverNLP(WaypointNLP):
         self.x0 = np.r_[self.x0, np.clip(far0, 0, sc.coverage_radius_m)]
         self.n_variables = int(self.x0.size)
 
-        sel = np.zeros((hov.size, n_h))
-        sel[np.arange(hov.size), hov] = 1.0
-        sel_dm = ca.DM(sel)
+        n_e = hov.size
+        sel_dm = _sparse(np.arange(n_e), hov, np.ones(n_e), (n_e, n_h))      # pair -> its hover point
         qe = ca.mtimes(sel_dm, qs)                        # (E, 3) hover point of each served pair
         dx = qe[:, 0] - ca.DM(s_dev[:, 0])
         dy = qe[:, 1] - ca.DM(s_dev[:, 1])
@@ -83,7 +82,7 @@ class HoverNLP(WaypointNLP):
         snr = gain / r.noise_w
         k_s = r.data_bits * _LN2 / r.bandwidth_hz
         lb, ub = qb["lb"][dev], qb["ub"][dev]
-        st = ca.DM(sel.T)
+        st = _sparse(hov, np.arange(n_e), np.ones(n_e), (n_h, n_e))          # sum over a hover point's pairs
         d_lb = ca.mtimes(st, k_s / ca.log(1 + ca.DM(lb) * snr))      # D_j(lb)
         d_ub = ca.mtimes(st, k_s / ca.log(1 + ca.DM(ub) * snr))      # D_j(ub)
         pcmin, pcmax = sc.power.charging_w
@@ -116,7 +115,6 @@ class HoverNLP(WaypointNLP):
         cover = [ca.mtimes(sel_dm, svar) ** 2 - d2,                   # s_j >= d_ij
                  d2,                                                 # d_ij <= d_max
                  ca.log(ca.DM(lb) * snr)]                             # R_ij(lb) >= R_th
-        n_e = hov.size
         self._extra_g = ca.vertcat(*(g + cover + [f2_model, length]))
         self._extra_lb = np.r_[lo, np.zeros(n_e), np.full(n_e, -big), np.full(n_e, np.log(snr_min)), -big, -big]
         self._extra_ub = np.r_[hi, np.full(n_e, big), np.full(n_e, sc.coverage_radius_m ** 2), np.full(n_e, big),

@@ -4,6 +4,8 @@ The parts run in this order, each on the previous part's output:
 
 1. ``powers`` - the power program (exact optimum of f2 over the powers for the hover geometry);
 2. ``waypoints`` - the waypoint NLP (shortest verified route through the fixed hover points);
+   ``order`` (off by default) - fly the hover points in a shorter order (f1, f2 do not depend on it), waypoints
+   re-solved;
 3. ``hover`` (off by default) - the hover-point NLP, moving hover points to cut f2 and f3 with f1 unchanged,
    followed by the power program and the waypoint NLP on the new geometry.
 
@@ -23,6 +25,7 @@ import numpy as np
 from wpcn_opt import Plan, SolverError, ValidationError
 from wpcn_opt._validation import check_bool, check_int, check_real
 
+from ._order import optimal_order
 from ._powers import optimal_powers
 from ._report import PartReport, RefineReport
 from ._verify import VERIFY_TOL_M, verify
@@ -58,8 +61,8 @@ def _no_worse(new, old, *, input_route_ok: bool) -> list:
 
 
 def refine(plan: Plan, *, powers: bool = True, waypoints: bool = True, hover: bool = False,
-           margin_m: float | None = None, resolution_m: float | None = None, rho: float = DEFAULT_RHO,
-           spacing_m: float = DEFAULT_SAMPLE_SPACING_M, max_iter: int = 500,
+           order: bool = False, margin_m: float | None = None, resolution_m: float | None = None,
+           rho: float = DEFAULT_RHO, spacing_m: float = DEFAULT_SAMPLE_SPACING_M, max_iter: int = 500,
            max_seconds: float = 30.0) -> tuple[Plan, RefineReport]:
     """Refine ``plan``; returns ``(refined plan, RefineReport)`` or raises ``RefineRefused``.
 
@@ -74,6 +77,7 @@ def refine(plan: Plan, *, powers: bool = True, waypoints: bool = True, hover: bo
     powers = check_bool(powers, "powers", owner=_OWNER)
     waypoints = check_bool(waypoints, "waypoints", owner=_OWNER)
     hover = check_bool(hover, "hover", owner=_OWNER)
+    order = check_bool(order, "order", owner=_OWNER)
     band = sc.altitude_max_m - sc.altitude_min_m
     margin = sc.clearance_m if margin_m is None else check_real(
         margin_m, "margin_m", owner=_OWNER, lo=sc.clearance_m, hi=max(sc.clearance_m, band / 2))
@@ -116,6 +120,14 @@ def refine(plan: Plan, *, powers: bool = True, waypoints: bool = True, hover: bo
     else:
         rep = PartReport(part="waypoints", solver="CasADi/IPOPT", objective="f3",
                          reason="disabled (waypoints=False)")
+    report.parts.append(rep)
+
+    nlp = dict(rho=rho, spacing_m=spacing_m, max_iter=max_iter, max_seconds=max_seconds, resolution_m=resolution_m)
+    if order and route_ok:
+        current, rep = optimal_order(current, margin_m=margin, **nlp)
+    else:
+        rep = PartReport(part="order", solver="Held-Karp / 2-opt+or-opt, then CasADi/IPOPT", objective="f3",
+                         reason="disabled (order=False)" if not order else "needs a verified route first")
     report.parts.append(rep)
 
     if hover:

@@ -22,6 +22,7 @@ def register(sub) -> None:
     p.add_argument("--no-powers", action="store_true", help="keep the input powers")
     p.add_argument("--no-waypoints", action="store_true", help="keep the input waypoints")
     p.add_argument("--hover", action="store_true", help="also run the hover-point NLP (moves hover points)")
+    p.add_argument("--order", action="store_true", help="also reorder the hover points into a shorter tour")
     p.add_argument("--margin", type=float, default=None, metavar="M",
                    help="clearance above the terrain in m (default and minimum: the scenario's clearance_m)")
     p.add_argument("--max-iter", type=int, default=500, help="IPOPT iteration limit per solve (default 500)")
@@ -49,7 +50,7 @@ def _refine(args) -> int:
     plan = load_plan(args.plan)
     try:
         out, report = refine(plan, powers=not args.no_powers, waypoints=not args.no_waypoints, hover=args.hover,
-                             margin_m=args.margin, max_iter=args.max_iter)
+                             order=args.order, margin_m=args.margin, max_iter=args.max_iter)
     except RefineRefused as exc:
         _print_report(exc.report, args)
         print(f"wpcn-opt: refused: {exc}", file=sys.stderr)
