@@ -36,8 +36,8 @@ def test_contract_on_every_paper_scenario(k):
     assert out.objectives.f2 == pytest.approx(power_bounds(out)["bound_f2"], rel=1e-9)
     assert out.objectives.f2 < inp.objectives.f2
     assert out.objectives.f3 < inp.objectives.f3  # the staircase warm start is far from the shortest route
-    assert {p.part: p.outcome for p in report.parts} == {"powers": "applied", "waypoints": "applied",
-                                                         "hover": "skipped"}
+    outcomes = {p.part: p.outcome for p in report.parts}
+    assert outcomes == {"powers": "applied", "waypoints": "applied", "order": "skipped", "hover": "skipped"}
     wp = report.part("waypoints")
     assert wp.status == "optimal" and wp.raw_status == "Solve_Succeeded" and wp.iterations > 0
 
@@ -114,7 +114,7 @@ def test_parts_can_be_disabled():
     out, report = refine(inp, powers=False, waypoints=False)
     assert np.array_equal(out.device_power_w, inp.device_power_w)
     assert np.array_equal(out.waypoints, inp.waypoints)
-    assert [p.outcome for p in report.parts] == ["skipped"] * 3
+    assert [p.outcome for p in report.parts] == ["skipped"] * 4
     assert "powers" in str(report) and report.to_dict()["verification"]["ok"]
 
 
