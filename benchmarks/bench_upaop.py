@@ -53,7 +53,8 @@ def summarise(runs, bounds) -> list:
 
 def markdown(summary, bounds, meta) -> str:
     lines = ["# Hover stage (UPAOP) benchmark\n",
-             f"{meta['budget']}; coverage mode `{meta['mode']}`; algorithm seeds {meta['seeds']}; devices from "
+             f"{meta['budget']}; NSGA-II engine `{meta['nsga2_engine']}`; coverage mode `{meta['mode']}`; "
+             f"algorithm seeds {meta['seeds']}; devices from "
              f"scenario seed {meta['scenario_seed']}; machine: {meta['machine']}; wpcn-opt {meta['version']}.",
              "Hypervolume: normalised, reference point f1 = 0, f2 = M x "
              f"{HV_REF_F2_PER_HOVER_S:g} s (area / (N x M x {HV_REF_F2_PER_HOVER_S:g} s)).  TEMS: least f2 among "
@@ -92,10 +93,13 @@ def main(argv=None) -> int:
     ap.add_argument("--scenario-seed", type=int, default=0)
     ap.add_argument("--mode", choices=("distinct", "paper"), default="distinct")
     ap.add_argument("--bound-step", type=float, default=0.5)
+    ap.add_argument("--engine", choices=("array", "pymoo"), default="array",
+                    help="NSGA-II engine of nsga2, nsga2-kv, nsga2-kv+seed (default array)")
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args(argv)
     seeds = list(range(args.seed_start, args.seed_start + args.seeds))
     meta = {"budget": f"population {args.pop} x {args.generations} generations", "mode": args.mode,
+            "nsga2_engine": args.engine,
             "seeds": f"{seeds[0]}..{seeds[-1]}", "scenario_seed": args.scenario_seed, "version": __version__,
             "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
                        f"load average at start {os.getloadavg()[0]:.2f}"}
@@ -115,12 +119,13 @@ def main(argv=None) -> int:
             bounds[str(k)] = {key: v for key, v in b.to_dict().items() if key != "positions_m"}
             print(f"scenario {k}: bound {b.bound} ({b.seconds:.1f} s)", flush=True)
         for alg in args.algorithms:
+            opts = {"engine": args.engine} if alg.startswith("nsga2") else {}
             # untimed warm-up: first-call costs (imports, e.g. scikit-learn's 1-2 s) are not the algorithm's
-            solve_hover(sc, alg, pop_size=args.pop, generations=1, seed=0, coverage_mode=args.mode)
+            solve_hover(sc, alg, pop_size=args.pop, generations=1, seed=0, coverage_mode=args.mode, **opts)
             for seed in seeds:
                 t0, c0 = time.perf_counter(), time.process_time()
                 res = solve_hover(sc, alg, pop_size=args.pop, generations=args.generations, seed=seed,
-                                  coverage_mode=args.mode)
+                                  coverage_mode=args.mode, **opts)
                 wall, cpu = time.perf_counter() - t0, time.process_time() - c0
                 cw, te = select(res, "cwms"), select(res, "tems")
                 runs.append({"scenario": k, "algorithm": alg, "seed": seed, "cwms_f1": cw.objectives.f1,

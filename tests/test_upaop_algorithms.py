@@ -180,3 +180,38 @@ def test_progress_bar_runs_and_changes_nothing(sc, runs, capsys):
     res = solve_hover(sc, "nsga2", seed=0, progress=True, **BUDGET)
     np.testing.assert_array_equal(res.F, runs[("nsga2", 0)].F)
     assert "nsga2" in capsys.readouterr().err  # tqdm writes its bar to stderr
+
+
+def test_array_survival_matches_pymoo_rank_and_crowding():
+    from pymoo.core.population import Population
+    from pymoo.core.problem import Problem
+    from pymoo.operators.survival.rank_and_crowding import RankAndCrowding
+
+    from heuristics.upaop._nsga2_array import survive
+
+    rng = np.random.default_rng(0)
+    F = rng.integers(0, 30, size=(100, 2)).astype(float) + rng.random((100, 2)) * 1e-3
+    CV = np.where(rng.random(100) < 0.2, rng.random(100), 0.0)
+    keep, rank, crowd = survive(F, CV, 50, np.random.default_rng(1))
+    pop = Population.new(X=np.zeros((100, 1)), F=F, G=CV[:, None])
+    ref = RankAndCrowding().do(Problem(n_var=1, n_obj=2, n_ieq_constr=1, xl=0, xu=1), pop, n_survive=50,
+                               random_state=np.random.default_rng(1))
+    ours = {tuple(f) for f in F[keep]}
+    theirs = {tuple(f) for f in ref.get("F")}
+    assert ours == theirs  # no ties in crowding here, so the survivors are the same set
+    assert len(keep) == 50 and np.all(np.diff(rank) >= 0)
+
+
+@pytest.mark.parametrize("algorithm", ["nsga2", "nsga2-kv"])
+def test_both_engines_are_reproducible_and_comparable(sc, runs, algorithm):
+    a = solve_hover(sc, algorithm, seed=0, engine="pymoo", **BUDGET)
+    b = solve_hover(sc, algorithm, seed=0, engine="pymoo", **BUDGET)
+    np.testing.assert_array_equal(a.F, b.F)
+    arr = runs[(algorithm, 0)]
+    # same operators and budget: the fronts reach the same order of quality (not the same numbers)
+    assert abs(a.hypervolume - arr.hypervolume) < 0.5 * max(a.hypervolume, arr.hypervolume)
+
+
+def test_engine_is_validated(sc):
+    with pytest.raises(ValidationError, match="'engine'.*'array'.*'pymoo'"):
+        solve_hover(sc, "nsga2", engine="numba", **BUDGET)

@@ -21,14 +21,20 @@ from pymoo.operators.crossover.sbx import SBX
 from pymoo.operators.mutation.pm import PM
 from pymoo.operators.selection.tournament import TournamentSelection
 
-from wpcn_opt._validation import check_int, check_real
+from wpcn_opt._validation import check_choice, check_int, check_real
 
 from ._base import HoverAlgorithm, Run
 from ._cover import DEFAULT_GREEDY_GRID_STEP_M
 from ._init import greedy_population, kmeans_population, random_population
+from ._nsga2_array import run_array_nsga2
 from ._pymoo import HoverRepair, run_pymoo
 
-__all__ = ["NSGA2", "NSGA2KV", "NSGA2KVSeed", "DEFAULT_N_CLUSTERINGS", "DEFAULT_SEED_FRACTION"]
+__all__ = ["NSGA2", "NSGA2KV", "NSGA2KVSeed", "DEFAULT_N_CLUSTERINGS", "DEFAULT_SEED_FRACTION", "ENGINES",
+           "DEFAULT_ENGINE"]
+
+#: "array": pymoo's NSGA-II kernels on arrays (``_nsga2_array.py``); "pymoo": pymoo's NSGA2 class
+ENGINES = ("array", "pymoo")
+DEFAULT_ENGINE = "array"
 
 #: distinct k-means++ clusterings dealt over the NSGA-II-KV population; None: one per chromosome, i.e. every
 #: chromosome is initialised by its own run of Algorithm 1 (the paper does not say; on scenario 1 over 4 seeds the
@@ -39,15 +45,28 @@ DEFAULT_SEED_FRACTION = 0.1
 
 
 class NSGA2(HoverAlgorithm):
-    """Conventional NSGA-II with random initialisation (the paper's baseline)."""
+    """Conventional NSGA-II with random initialisation (the paper's baseline).
+
+    ``engine="array"`` (default) runs pymoo's NSGA-II kernels on arrays (``_nsga2_array.py``, same operators and
+    settings, without pymoo's per-individual objects); ``engine="pymoo"`` runs pymoo's ``NSGA2`` class itself."""
 
     name = "nsga2"
+
+    def __init__(self, *, pop_size: int = 50, generations: int = 300, engine: str = DEFAULT_ENGINE):
+        super().__init__(pop_size=pop_size, generations=generations)
+        self.engine = engine
+
+    def _validate(self):
+        super()._validate()
+        check_choice(self.engine, "engine", ENGINES, owner=self._owner)
 
     def _initial(self, run: Run) -> np.ndarray:
         return random_population(run.encoding, self.pop_size, run.rng)
 
     def _run(self, run: Run):
         X0 = self._initial(run)
+        if self.engine == "array":
+            return run_array_nsga2(run, X0)
         # fresh operator instances: pymoo's defaults are shared objects created once at import
         algo = _PymooNSGA2(pop_size=self.pop_size, sampling=X0, selection=TournamentSelection(binary_tournament),
                            crossover=SBX(eta=15, prob=0.9), mutation=PM(eta=20), survival=RankAndCrowding(),
@@ -61,8 +80,8 @@ class NSGA2KV(NSGA2):
     name = "nsga2-kv"
 
     def __init__(self, *, pop_size: int = 50, generations: int = 300,
-                 n_clusterings: int | None = DEFAULT_N_CLUSTERINGS):
-        super().__init__(pop_size=pop_size, generations=generations)
+                 n_clusterings: int | None = DEFAULT_N_CLUSTERINGS, engine: str = DEFAULT_ENGINE):
+        super().__init__(pop_size=pop_size, generations=generations, engine=engine)
         self.n_clusterings = n_clusterings
 
     def _validate(self):
@@ -85,8 +104,8 @@ class NSGA2KVSeed(NSGA2KV):
 
     def __init__(self, *, pop_size: int = 50, generations: int = 300,
                  n_clusterings: int | None = DEFAULT_N_CLUSTERINGS, seed_fraction: float = DEFAULT_SEED_FRACTION,
-                 grid_step_m: float = DEFAULT_GREEDY_GRID_STEP_M):
-        super().__init__(pop_size=pop_size, generations=generations, n_clusterings=n_clusterings)
+                 grid_step_m: float = DEFAULT_GREEDY_GRID_STEP_M, engine: str = DEFAULT_ENGINE):
+        super().__init__(pop_size=pop_size, generations=generations, n_clusterings=n_clusterings, engine=engine)
         self.seed_fraction = seed_fraction
         self.grid_step_m = grid_step_m
 
