@@ -108,9 +108,9 @@ def main(argv=None) -> int:
 
     def flush():
         summary = summarise(runs, bounds)
-        write_json_atomic(args.out.with_suffix(".json"), {"meta": meta, "bounds": bounds, "summary": summary,
+        write_json_atomic(Path(f"{args.out}.json"), {"meta": meta, "bounds": bounds, "summary": summary,
                                                           "runs": runs})
-        write_text_atomic(args.out.with_suffix(".md"), markdown(summary, bounds, meta))
+        write_text_atomic(Path(f"{args.out}.md"), markdown(summary, bounds, meta))
 
     for k in args.scenarios:
         sc = Scenario.paper(k, seed=args.scenario_seed)
