@@ -1,9 +1,10 @@
 """NSGA-II (random initialisation), NSGA-II-KV (Algorithm 2: k-means initialisation operator, Algorithm 1, and the
 variable-dimension encoding) and ``nsga2-kv+seed`` (beyond the paper: greedy coverage seeds), on pymoo's NSGA-II.
 
-NSGA-II itself is pymoo's (Deb et al. 2002): binary tournament on rank and crowding, SBX crossover (eta 15,
+NSGA-II itself is pymoo's (Deb et al. 2002): binary tournament on dominance and crowding, SBX crossover (eta 15,
 probability 0.9), polynomial mutation (eta 20, probability 1/D per variable), rank-and-crowding survival - all
-pymoo's defaults.  Two choices of this toolkit:
+pymoo's defaults - run either by pymoo's ``NSGA2`` class (``engine="pymoo"``) or by the same kernels on arrays
+(``engine="array"``, the default, ``_nsga2_array.py``).  Two choices of this toolkit:
 
 - constraints: repair (clip to the box, lift hover points over the terrain) plus constraint-domination for the
   residual C4 shortfall (see ``_encoding.py`` for why);
