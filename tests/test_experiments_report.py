@@ -200,3 +200,12 @@ def test_cli_errors_are_one_line(argv, message, tmp_path, capsys, monkeypatch):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.startswith("wpcn-opt: error: ") and message in err and err.count("\n") == 1
+
+
+def test_missing_dask_names_the_extra(tmp_path, monkeypatch):
+    import sys
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed -> ImportError
+    exp = parse_experiment({"name": "d", "scenarios": {"names": ["paper-1"]}, "trials": {"count": 1},
+                            "hover": {"algorithms": ["us"]}})
+    with pytest.raises(ValidationError, match=r'pip install "wpcn-opt\[dask\]"'):
+        run_experiment(exp, tmp_path / "d.sqlite", scheduler="tcp://127.0.0.1:1")
