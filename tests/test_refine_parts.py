@@ -114,3 +114,16 @@ def test_cli_refine_and_verify(tmp_path, plan1, capsys):
     assert main(["refine", str(src), "--margin", "-1", "-o", str(tmp_path / "y.json")]) == 2
     assert main(["verify", str(tmp_path / "missing.json")]) == 2
     assert main(["verify", str(src), "--margin", "nan"]) == 2
+
+
+def test_status_tables_map_into_the_closed_vocabulary():
+    from refine import CVXPY_STATUS, IPOPT_STATUS, SCIPY_STATUS, STATUSES, PartReport, map_status
+    for table in (CVXPY_STATUS, IPOPT_STATUS, SCIPY_STATUS):
+        assert set(table.values()) <= set(STATUSES)
+    assert map_status(IPOPT_STATUS, "Solve_Succeeded") == "optimal"
+    assert map_status(IPOPT_STATUS, "Solved_To_Acceptable_Level") == "inaccurate"
+    assert map_status(IPOPT_STATUS, "Infeasible_Problem_Detected") == "infeasible"
+    assert map_status(CVXPY_STATUS, "optimal_inaccurate") == "inaccurate"
+    assert map_status(IPOPT_STATUS, "Something_New") == "solver_error"
+    with pytest.raises(ValueError):
+        PartReport(part="x", solver="y", status="great")
