@@ -186,7 +186,9 @@ def build_report(store, experiment: str | None = None, *, hv_ref_f2_per_hover_s:
                                *mean["f1"], *mean["f2"], pct("f2"), *mean["f3"], pct("f3"),
                                *mean["energy_j"], pct("energy_j"), describe([r["seconds"] for r in rs])["mean"],
                                signed_rank_p(h["f2"], a["f2"]), signed_rank_p(h["f3"], a["f3"])])
-                samples[("refine", label, alg)] = {"f3 heuristic (m)": h["f3"], "f3 refined (m)": a["f3"]}
+                samples[("refine", label, alg)] = {
+                    name: {"heuristic": h[k], "refined": a[k]}
+                    for name, k in (("f2 (s)", "f2"), ("f3 (m)", "f3"), ("energy (J)", "energy_j"))}
         tables.append(t)
 
     t = Table("trials", "Trials", ["kind", "total", "ok", "failed", "pending"])
@@ -282,7 +284,8 @@ def render_report(rep: Report, fmt: str = "markdown") -> str:
 
 
 def box_plots(rep: Report, folder) -> list[Path]:
-    """One PNG per stage and scenario variant: a box per algorithm for each metric.  Returns the files."""
+    """One PNG per stage and scenario variant: a box per algorithm for each metric (refine: heuristic and refined
+    side by side).  Returns the files."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -297,9 +300,19 @@ def box_plots(rep: Report, folder) -> list[Path]:
         metrics = list(next(iter(algs.values())).keys())
         fig, axes = plt.subplots(1, len(metrics), figsize=(3.2 * len(metrics), 3.6), squeeze=False)
         for ax, metric in zip(axes[0], metrics):
-            names = [a for a in algs if algs[a].get(metric)]
+            data, names = [], []
+            for a in algs:
+                v = algs[a].get(metric)
+                if isinstance(v, dict):  # paired samples, e.g. heuristic and refined
+                    for part, values in v.items():
+                        if values:
+                            data.append(values)
+                            names.append(f"{a} {part}")
+                elif v:
+                    data.append(v)
+                    names.append(a)
             if names:
-                ax.boxplot([algs[a][metric] for a in names])
+                ax.boxplot(data)
                 ax.set_xticks(range(1, len(names) + 1), names)
             ax.set_title(metric, fontsize=9)
             ax.tick_params(axis="x", labelrotation=60, labelsize=7)
