@@ -1,0 +1,35 @@
+"""Every example script runs on a reduced budget and writes what its docstring promises."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+EXPECTED = {
+    "quickstart.py": ["plan.json", "coverage.png", "trajectory.png", "profile.png"],
+    "heuristic_vs_refined.py": ["routes-paper-1.png", "routes-paper-4.png", "refined-paper-1.json"],
+    "custom_scenario.py": ["scenario.json", "plan.json", "coverage.png"],
+}
+
+
+def test_every_example_is_listed():
+    assert sorted(p.name for p in EXAMPLES.glob("*.py") if not p.name.startswith("_")) == sorted(EXPECTED)
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_example_runs_quick(name, tmp_path):
+    res = subprocess.run([sys.executable, str(EXAMPLES / name), "--quick", "--out", str(tmp_path)],
+                         capture_output=True, text=True, timeout=600, env={"MPLBACKEND": "Agg",
+                                                                           **_env()})
+    assert res.returncode == 0, res.stderr[-3000:]
+    for f in EXPECTED[name]:
+        assert (tmp_path / f).stat().st_size > 0, f
+    doc = (EXAMPLES / name).read_text().split('"""')[1]
+    assert len(doc.strip()) > 40
+
+
+def _env():
+    import os
+    return {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}
