@@ -11,11 +11,13 @@ point in the regime it is in at the input, where that function is smooth:
 - data limited (``a_j < D_j(ub)``): ``D_j(ub)`` (or ``2 D_j(ub) - b_j`` beyond ``b_j``), with ``a_j <= D_j(ub)``;
 
 where ``a_j = e (s_j + tau)^2 / (gamma Pc_max)`` and ``D_j(P) = sum u / R_ij(P)`` with the channel of Eq. 4-8
-written in CasADi.  Coverage: ``d_ij <= d_max`` and ``R_ij(lb_i) >= R_th`` for every served pair.  Route: the
+written in CasADi.  Coverage: ``d_ij <= d_max`` and ``R_ij(lb_i) >= R_th`` for every served pair, and every
+device now out of a hover point's range (and within reach of its trust box) stays out of it, so f1 and the
+served sets do not change.  Route: the
 waypoint NLP's clearance and length constraints with the hover nodes free.  Objective:
 ``f2_model / f2_in + (length + rho sum |d|^2) / f3_in``, subject to ``f2_model <= f2_in`` and
 ``length <= f3_in``.  The result is re-evaluated (power program, waypoint NLP, verification) and applied only
-when f1 does not fall and f2 and f3 do not rise; otherwise the trust box is halved and the NLP solved again.
+when f1 is unchanged and f2 and f3 do not rise; otherwise the trust box is halved and the NLP solved again.
 """
 
 from __future__ import annotations
@@ -39,6 +41,8 @@ __all__ = ["optimal_hover", "HoverNLP", "DEFAULT_TRUST_M"]
 DEFAULT_TRUST_M = 8.0
 #: attempts with a halved trust box before the part is kept
 ATTEMPTS = 3
+#: devices out of a hover point's range stay at least this relative margin outside it (d^2 >= d_max^2 (1 + tol))
+EXCLUSION_RTOL = 1e-6
 _LN2 = float(np.log(2.0))
 
 
@@ -115,9 +119,23 @@ class HoverNLP(WaypointNLP):
         cover = [ca.mtimes(sel_dm, svar) ** 2 - d2,                   # s_j >= d_ij
                  d2,                                                 # d_ij <= d_max
                  ca.log(ca.DM(lb) * snr)]                             # R_ij(lb) >= R_th
+        # keep f1 and the served sets: every device now out of range of a hover point stays out of its range
+        q0 = plan.hover_points
+        dmax = sc.coverage_radius_m
+        dxy = np.sqrt(((q0[:, None, :2] - sc.devices_m[None]) ** 2).sum(-1))
+        d3 = np.sqrt(dxy ** 2 + q0[:, 2:3] ** 2)
+        reach = (dxy <= dmax + 2.0 * trust_m + 1.0) & (d3 > dmax) & (count[:, None] > 0)
+        oj, oi = np.nonzero(reach)
+        n_o = oj.size
+        if n_o:
+            qo = ca.mtimes(_sparse(np.arange(n_o), oj, np.ones(n_o), (n_o, n_h)), qs)
+            ox, oy = qo[:, 0] - ca.DM(sc.devices_m[oi, 0]), qo[:, 1] - ca.DM(sc.devices_m[oi, 1])
+            cover.append(ox * ox + oy * oy + qo[:, 2] * qo[:, 2])
+        self.n_exclusions = n_o
         self._extra_g = ca.vertcat(*(g + cover + [f2_model, length]))
-        self._extra_lb = np.r_[lo, np.zeros(n_e), np.full(n_e, -big), np.full(n_e, np.log(snr_min)), -big, -big]
-        self._extra_ub = np.r_[hi, np.full(n_e, big), np.full(n_e, sc.coverage_radius_m ** 2), np.full(n_e, big),
+        self._extra_lb = np.r_[lo, np.zeros(n_e), np.full(n_e, -big), np.full(n_e, np.log(snr_min)),
+                               np.full(n_o, dmax ** 2 * (1 + EXCLUSION_RTOL)), -big, -big]
+        self._extra_ub = np.r_[hi, np.full(n_e, big), np.full(n_e, dmax ** 2), np.full(n_e, big), np.full(n_o, big),
                                self.f2_0, self.f3_0]
         self._f = f2_model / self.f2_0 + self._length_objective / self.f3_0
         self._f2_model = ca.Function("f2m", [self._x], [f2_model])
@@ -166,7 +184,7 @@ def optimal_hover(plan: Plan, *, margin_m: float, route_ok: bool, trust_m: float
                                        max_iter=max_iter, max_seconds=max_seconds, resolution_m=resolution_m)
         a = cand.objectives
         v = verify(cand, margin_m=margin_m, resolution_m=resolution_m)
-        ok = (a.f1 >= b.f1 and a.f2 <= b.f2 and a.f3 <= b.f3 + LENGTH_TOL_M and v.ok
+        ok = (a.f1 == b.f1 and a.f2 <= b.f2 and a.f3 <= b.f3 + LENGTH_TOL_M and v.ok
               and cand.constraint_report()["feasible"] and (a.f2 < b.f2 or a.f3 < b.f3))
         tried.append({"trust_m": trust, "f1": a.f1, "f2": a.f2, "f3": a.f3, "f2_model": nlp.f2_model(sol["x"]),
                       "verified": v.ok})

@@ -56,10 +56,11 @@ def test_hover_nlp_lowers_f2_and_keeps_the_contract(plan1):
     out, rep = refine(plan1, hover=True)
     part = rep.part("hover")
     assert part.status == "optimal"
-    assert out.objectives.f1 >= base.objectives.f1
+    assert out.objectives.f1 == base.objectives.f1
     assert out.objectives.f3 <= base.objectives.f3 + 1e-9
     if part.outcome == "applied":
         assert out.objectives.f2 < base.objectives.f2
+        assert out.objectives.f2 == pytest.approx(part.details["tried"][-1]["f2_model"], rel=1e-3)
         assert part.details["max_move_m"] <= part.details["trust_m"] + 1e-9
     else:
         assert out.objectives.f2 == base.objectives.f2
