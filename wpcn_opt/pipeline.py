@@ -24,13 +24,18 @@ __all__ = ["PipelineConfig", "PipelineResult", "run_pipeline"]
 
 @dataclass(frozen=True, kw_only=True)
 class PipelineConfig:
-    """Algorithms and budgets of every stage.  Defaults are the paper's (population 50, 300 generations or
-    iterations, K = 10) with the toolkit's additions switched on (TSP ordering, refine, verify).
+    """Algorithms and budgets of every stage.  Budgets default to the paper's (population 50, 300 generations
+    or iterations, K = 10) with the toolkit's additions switched on (TSP ordering, refine, verify).
+
+    The hover stage defaults to ``nsga2-kv+seed``: NSGA-II-KV whose initial population also holds greedy
+    max-coverage placements; it covers about 95% of the integer-program bound on paper scenarios 1 and 4 where
+    the faithful ``nsga2-kv`` covers about 75% (benchmarks/results/upaop.md).  Pass
+    ``hover_algorithm="nsga2-kv"`` to reproduce the paper.
 
     ``route_algorithm=None`` skips the route stage (straight-line tour, K = 0); ``refine=False`` skips refine.
     """
 
-    hover_algorithm: str = "nsga2-kv"
+    hover_algorithm: str = "nsga2-kv+seed"
     hover_pop_size: int = 50
     hover_generations: int = 300
     selection: str = "cwms"

@@ -22,7 +22,8 @@ def register(sub) -> None:
     p.add_argument("--scenario-seed", type=int, default=0,
                    help="seed of the device positions of a built-in scenario (default 0)")
     p.add_argument("--mode", choices=COVERAGE_MODES, default="distinct", help="coverage mode (default distinct)")
-    p.add_argument("--hover-algorithm", default="nsga2-kv", help="hover-stage algorithm (default nsga2-kv)")
+    p.add_argument("--hover-algorithm", default="nsga2-kv+seed",
+                   help="hover-stage algorithm (default nsga2-kv+seed; nsga2-kv is the paper's)")
     p.add_argument("--hover-pop", type=int, default=50, help="hover-stage population (default 50)")
     p.add_argument("--hover-generations", type=int, default=300, help="hover-stage generations (default 300)")
     p.add_argument("--selection", choices=("cwms", "tems"), default="cwms", help="decision strategy on the front")
