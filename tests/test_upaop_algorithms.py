@@ -215,3 +215,15 @@ def test_both_engines_are_reproducible_and_comparable(sc, runs, algorithm):
 def test_engine_is_validated(sc):
     with pytest.raises(ValidationError, match="'engine'.*'array'.*'pymoo'"):
         solve_hover(sc, "nsga2", engine="numba", **BUDGET)
+
+
+@pytest.mark.parametrize("algorithm", list(ALGORITHMS))
+def test_fixed_power_bounds_are_handled(sc, algorithm):
+    import warnings
+
+    from wpcn_opt import PowerBounds
+    fixed = sc.replace(power=PowerBounds(charging_w=(2.0, 2.0), device_w=(0.5, 0.5)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no division by a zero range anywhere
+        res = solve_hover(fixed, algorithm, pop_size=10, generations=4, seed=0)
+    assert all(np.all(p.charging_power_w == 2.0) and np.all(p.device_power_w == 0.5) for p in res.plans)

@@ -76,7 +76,8 @@ class MODA(HoverAlgorithm):
                 food, enemy = archive.food(), archive.enemy()
             else:  # no feasible solution yet: the least-violating dragonfly
                 food = enemy = X[np.argmin(CV)]
-            nb = cdist(X / r, X / r, "chebyshev") <= 1.0  # |X_i - X_j| <= r in every coordinate
+            rs = np.where(r > 0, r, 1.0)  # a fixed variable (lower bound = upper bound) never separates
+            nb = cdist(X / rs, X / rs, "chebyshev") <= 1.0  # |X_i - X_j| <= r in every coordinate
             np.fill_diagonal(nb, False)
             cnt = nb.sum(1)
             nbf = nb.astype(float)
