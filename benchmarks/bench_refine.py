@@ -182,11 +182,14 @@ def summarise(rows):
         od = [1 - r["order"]["f3"] / r["refine"]["f3_before"] for r in rows]
         lines.append(f"- with order=True: f3 mean {100 * np.mean(od):.1f}% below PSO-NGDP (min {100 * min(od):.1f}%).")
     if all("hover" in r for r in rows):
-        hv = [r["hover"]["f2"] < r["refine"]["f2_after"] for r in rows]
-        lines.append(f"- hover=True lowers f2 further on {sum(hv)}/{len(hv)} plans (mean "
-                     f"{100 * np.mean([1 - r['hover']['f2'] / r['refine']['f2_after'] for r in rows]):.2f}%), "
-                     f"f3 no longer: {all(r['hover']['f3'] <= r['refine']['f3_after'] + 1e-9 for r in rows)}, "
-                     f"f1 never lower: {all(r['hover']['f1'] >= r['refine']['f1_after'] for r in rows)}.")
+        gain = [r["refine"]["f2_after"] - r["hover"]["f2"] for r in rows]
+        lines.append(f"- hover=True lowers f2 further by more than 1 s on {sum(g > 1.0 for g in gain)}/{len(gain)} "
+                     f"plans (by {min(gain):.2g} s at least, mean "
+                     f"{100 * np.mean([1 - r['hover']['f2'] / r['refine']['f2_after'] for r in rows]):.2f}%), and "
+                     f"f3 by {np.mean([1 - r['hover']['f3'] / r['refine']['f3_after'] for r in rows]) * 100:.2f}% "
+                     f"on average; f2 still equals the power optimum: "
+                     f"{all(r['hover']['f2_matches_optimum'] for r in rows)}; f1 unchanged: "
+                     f"{all(r['hover']['f1'] == r['refine']['f1_after'] for r in rows)}.")
     lines.append(f"- f1 unchanged by the defaults: {all(d['f1_after'] == d['f1_before'] for d in ref)}.")
     s4 = [d["refine_verify_s"] for r, d in zip(rows, ref) if r["scenario"] == 4]
     if s4:
@@ -205,7 +208,13 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--no-peer", action="store_true")
     ap.add_argument("--peer-maxiter", type=int, default=300)
+    ap.add_argument("--summarise-only", action="store_true", help="rewrite refine.md from refine.json")
     args = ap.parse_args(argv)
+    if args.summarise_only:
+        md = summarise(json.loads((OUT / "refine.json").read_text())["rows"])
+        write_text_atomic(OUT / "refine.md", md)
+        print(md)
+        return
     rows = []
     for k in SCENARIOS:
         for seed in range(args.seeds):
