@@ -21,6 +21,8 @@ __all__ = ["optimal_waypoints"]
 LENGTH_TOL_M = 1e-9
 #: waypoints per segment given to a colliding straight (K = 0) tour to repair it
 REPAIR_WAYPOINTS = 8
+#: a colliding route longer than this factor of the straight tour is not used as a warm start
+DETOUR_RESTART = 1.5
 
 
 def optimal_waypoints(plan: Plan, *, margin_m: float, input_ok: bool, rho: float = DEFAULT_RHO,
@@ -29,12 +31,15 @@ def optimal_waypoints(plan: Plan, *, margin_m: float, input_ok: bool, rho: float
     """The plan with IPOPT-optimised waypoints, or the input plan with the reason it was kept.
 
     ``input_ok`` says whether the input route passed ``verify``: if it did, the result must also be no longer;
-    if it did not (a colliding route), any verified result is a repair and is accepted even if longer."""
+    if it did not (a colliding route), any verified result is a repair and is accepted even if longer.  A
+    colliding route the NLP cannot repair from its own waypoints is retried once from lifted straight waypoints
+    (same K); a straight K = 0 tour gets ``REPAIR_WAYPOINTS`` per segment."""
     t0 = time.perf_counter()
-    before = plan.objectives.f3
-    rep = PartReport(part="waypoints", solver="CasADi/IPOPT", objective="f3", before=before, after=before)
-    warm = plan.waypoints
+    kw = dict(margin_m=margin_m, input_ok=input_ok, rho=rho, spacing_m=spacing_m, max_iter=max_iter,
+              max_seconds=max_seconds, resolution_m=resolution_m)
     if plan.n_waypoints == 0:
+        rep = PartReport(part="waypoints", solver="CasADi/IPOPT", objective="f3", before=plan.objectives.f3,
+                         after=plan.objectives.f3)
         if input_ok:
             rep.reason = "the plan has no waypoints (K = 0) and its straight tour is verified: nothing to optimise"
             rep.seconds = time.perf_counter() - t0
@@ -42,7 +47,32 @@ def optimal_waypoints(plan: Plan, *, margin_m: float, input_ok: bool, rho: float
         # a colliding straight tour: repair it with REPAIR_WAYPOINTS per segment, warm-started from the
         # straight tour with its waypoints lifted over the terrain (the NLP handles an infeasible start)
         warm = lifted_waypoints(plan.scenario, plan.hover_points, REPAIR_WAYPOINTS, margin_m=margin_m)
+        out, rep = _attempt(plan, warm, **kw)
         rep.details["warm_start"] = f"lifted straight tour, K = {REPAIR_WAYPOINTS}"
+    else:
+        q = plan.hover_points
+        straight = float(np.sqrt(((np.roll(q, -1, axis=0) - q) ** 2).sum(1)).sum())
+        if not input_ok and plan.objectives.f3 > DETOUR_RESTART * straight:
+            # a colliding route far longer than the straight tour is no warm start: begin from lifted waypoints
+            out, rep = plan, PartReport(part="waypoints", solver="CasADi/IPOPT", outcome="kept",
+                                                   raw_status="not run", reason="input route not used")
+        else:
+            out, rep = _attempt(plan, plan.waypoints, **kw)
+        if rep.outcome == "kept" and not input_ok:
+            first = (rep.raw_status, rep.reason, rep.iterations)
+            warm = lifted_waypoints(plan.scenario, plan.hover_points, plan.n_waypoints, margin_m=margin_m)
+            out, rep = _attempt(plan, warm, **kw)
+            rep.iterations += first[2]
+            rep.details["warm_start"] = (f"lifted straight tour, K = {plan.n_waypoints} (from the input's "
+                                         f"waypoints: {first[0]}, {first[1]})")
+    rep.seconds = time.perf_counter() - t0
+    return out, rep
+
+
+def _attempt(plan: Plan, warm, *, margin_m, input_ok, rho, spacing_m, max_iter, max_seconds, resolution_m):
+    t0 = time.perf_counter()
+    before = plan.objectives.f3
+    rep = PartReport(part="waypoints", solver="CasADi/IPOPT", objective="f3", before=before, after=before)
     try:
         nlp = WaypointNLP(plan.scenario, plan.hover_points, warm, margin_m=margin_m, rho=rho,
                           spacing_m=spacing_m)

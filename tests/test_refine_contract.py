@@ -146,3 +146,17 @@ def test_bad_options_are_refused(paper1, kw, field):
 def test_not_a_plan_is_refused():
     with pytest.raises(ValidationError, match="Plan"):
         refine("plan.json")
+
+
+def test_wild_colliding_route_is_repaired_from_a_fresh_start(paper1):
+    """Random waypoints all over the area (a route 10x the straight tour, through hills): repaired, not passed."""
+    from heuristics.upaop import place
+    plan = place(paper1, "kmeans")
+    rng = np.random.default_rng(5)
+    w = np.column_stack([rng.uniform(0, 500, (60, 2)), rng.uniform(5, 30, (60, 1))]).reshape(10, 6, 3)
+    bad = plan.replace(waypoints=w)
+    assert not verify(bad).ok
+    out, report = refine(bad)
+    assert verify(out).ok and out.segment_clearance_m(0.25).min() >= 0.5 - 1e-9
+    assert out.objectives.f3 < bad.objectives.f3
+    assert "lifted" in report.part("waypoints").details["warm_start"]
