@@ -3,7 +3,9 @@ with attractiveness ``beta0 exp(-gamma r^2)`` plus a uniform random step ``alpha
 scale shrinks by ``alpha_damping`` each iteration; shared encoding, pretreatment and obstacle escape.
 
 ``r`` is the root-mean-square coordinate distance between two routes (m), so ``gamma`` (1/m^2) does not depend
-on M and K; ``gamma = 1 / 10^2`` makes routes 10 m apart attract with beta0 / e.  Moves towards brighter
+on M and K; ``gamma = 1e-5 /m^2 = 1 / L^2`` with L = 316 m, the order of the area's size (Yang's scaling
+advice), so routes attract each other across the whole search space (with 1 / 10^2 routes more than a few tens
+of metres apart did not attract at all, and FA degenerated into a random search).  Moves towards brighter
 fireflies are applied in brightness order, vectorized over the attracted fireflies; the brightest takes a
 random step only."""
 
@@ -23,7 +25,7 @@ class FA(RouteAlgorithm):
         "alpha": (0.2, real(0.0)),
         "alpha_damping": (0.97, real(0.0, 1.0)),
         "beta0": (1.0, real(0.0)),
-        "gamma": (0.01, real(0.0)),
+        "gamma": (1e-5, real(0.0)),
     }
 
     def _setup(self, problem, rng):
