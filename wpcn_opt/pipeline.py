@@ -159,7 +159,8 @@ def run_pipeline(scenario: Scenario, config: PipelineConfig | None = None, *, pr
     if config.refine:
         from refine import refine
         t = time.perf_counter()
-        plan, report = refine(plan, powers=True, waypoints=plan.n_waypoints > 0, hover=config.refine_hover)
+        # waypoints=True also for a straight (K = 0) tour: refine repairs one that crosses a hill
+        plan, report = refine(plan, powers=True, waypoints=True, hover=config.refine_hover)
         seconds["refine"] = time.perf_counter() - t
 
     verdict = None
