@@ -1,15 +1,17 @@
 """Scaling of each stage and of refine with N (devices), M (hover points) and K (waypoints per segment).
 
-Fixed budgets: hover stage NSGA-II-KV, population 20, 20 generations; route stage PSO-NGDP, population 20,
-20 iterations, on the hover stage's CWMS plan; refine (power program + waypoint NLP, hover points fixed) and
-verify on the route plan.  Scenario: paper-4's hills and area with N devices drawn on free ground (seed 0) and M
-hover points; distinct coverage; seed 0.  One factor varies at a time around N = 1000, M = 20, K = 10:
+Fixed budgets: hover stage NSGA-II-KV, population 50 (the paper's), 50 generations; route stage PSO-NGDP,
+population 50, 50 iterations, on the hover stage's CWMS plan; refine (power program + waypoint NLP, hover points
+fixed) and verify on the route plan.  Scenario: paper-4's hills and area with N devices drawn on free ground
+(seed 0) and M hover points; distinct coverage; seed 0.  One factor varies at a time around N = 1000, M = 20, K = 10:
 N in 500..8000, M in 5..40, K in 5..30 (K changes only the route stage and refine).
 
-Each (point, stage) runs in a fresh Python process with one BLAS/OpenMP thread, after its imports and inputs
-are loaded: ``seconds`` is the stage's wall time (first call, so one-off set-up such as cvxpy's problem
-compilation is included), ``peak_mib`` the rise of the process's peak resident memory (``ru_maxrss``) during
-the stage.  Results: benchmarks/results/scaling.{json,md,png}.
+Each (point, stage) runs in a fresh Python process with one BLAS/OpenMP thread.  The process first runs the
+stages up to the measured one on a tiny instance (lazy imports, solver set-up: ``warm_up_seconds``), then loads
+its input; ``seconds`` is the best of two wall times of the stage, ``peak_mib`` the peak resident memory during
+the first run above the resident memory at its start (the kernel's peak mark VmHWM, reset just before, after
+``gc.collect()`` and glibc's ``malloc_trim``) - the memory the instance itself needs, not the libraries'.
+Results: benchmarks/results/scaling.{json,md,png}.
 
 Run:  flock /tmp/bench.lock python benchmarks/bench_scaling.py      (--quick: fewer points)
 """
@@ -30,8 +32,8 @@ OUT = Path(__file__).parent / "results"
 BASE = {"N": 1000, "M": 20, "K": 10}
 SWEEPS = {"N": [500, 1000, 2000, 4000, 8000], "M": [5, 10, 20, 30, 40], "K": [5, 10, 20, 30]}
 QUICK = {"N": [500, 2000, 8000], "M": [5, 20, 40], "K": [5, 30]}
-BUDGET = {"hover": {"algorithm": "nsga2-kv", "pop_size": 20, "generations": 20},
-          "route": {"algorithm": "pso-ngdp", "pop_size": 20, "iterations": 20}}
+BUDGET = {"hover": {"algorithm": "nsga2-kv", "pop_size": 50, "generations": 50},
+          "route": {"algorithm": "pso-ngdp", "pop_size": 50, "iterations": 50}}
 STAGES = ("hover", "route", "refine")
 
 
@@ -45,44 +47,105 @@ def _scenario(N, M):
     return base.replace(devices_m=devices, n_hover_points=M, name=f"paper-4 N={N} M={M}")
 
 
-def _rss_mib() -> float:
-    import resource
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+def _status_kib(field: str) -> float | None:
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith(field + ":"):
+                    return float(line.split()[1])
+    except OSError:
+        pass
+    return None
 
 
-def run_stage(stage: str, N: int, M: int, K: int, src: str | None, dst: str) -> dict:
-    """Run one stage in this process; write its output plan to ``dst``; return its time and memory."""
+def _reset_peak() -> bool:
+    """Reset the kernel's peak-RSS mark of this process (Linux >= 4.0: write 5 to /proc/self/clear_refs)."""
+    try:
+        with open("/proc/self/clear_refs", "w") as f:
+            f.write("5")
+        return True
+    except OSError:
+        return False
+
+
+class _PeakRSS:
+    """Peak resident memory of a block above the resident memory at its start, MiB (VmHWM after a reset of the
+    mark; where that is not possible, the rise of ru_maxrss, which misses peaks below an earlier high mark)."""
+
+    def __enter__(self):
+        import ctypes
+        import gc
+        import resource
+        gc.collect()
+        try:  # hand freed heap back to the kernel, so that the stage's allocations show up as new resident pages
+            ctypes.CDLL("libc.so.6").malloc_trim(0)
+        except (OSError, AttributeError):
+            pass
+        self._exact = _reset_peak() and _status_kib("VmHWM") is not None
+        self._start = _status_kib("VmRSS") if self._exact else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        return self
+
+    def __exit__(self, *exc):
+        import resource
+        end = _status_kib("VmHWM") if self._exact else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        self.mib = max(0.0, (end - self._start) / 1024.0)
+        return False
+
+
+def _call(stage, sc_or_plan, K, budget):
     import heuristics.upaop as upaop
     import heuristics.uttop as uttop
     import refine as rf
-    from wpcn_opt import Plan
 
     if stage == "hover":
-        sc = _scenario(N, M)
-        sc.device_grid  # noqa: B018 - built lazily; part of loading, not of the stage
-        before = _rss_mib()
-        t = time.perf_counter()
-        res = upaop.solve_hover(sc, BUDGET["hover"]["algorithm"], pop_size=BUDGET["hover"]["pop_size"],
-                                generations=BUDGET["hover"]["generations"], seed=0, coverage_mode="distinct")
-        plan = upaop.select(res, "cwms")
-        seconds = time.perf_counter() - t
+        res = upaop.solve_hover(sc_or_plan, budget["hover"]["algorithm"], pop_size=budget["hover"]["pop_size"],
+                                generations=budget["hover"]["generations"], seed=0, coverage_mode="distinct")
+        return upaop.select(res, "cwms")
+    if stage == "route":
+        return uttop.solve_route(sc_or_plan, K=K, algorithm=budget["route"]["algorithm"],
+                                 pop_size=budget["route"]["pop_size"], iterations=budget["route"]["iterations"],
+                                 seed=0, order="as-is").plan
+    plan, _ = rf.refine(sc_or_plan)
+    rf.verify(plan)
+    return plan
+
+
+def _warm_up(stage) -> float:
+    """Run the stages up to ``stage`` once on a tiny instance (N=200, M=4, K=2, 2 generations/iterations):
+    lazy imports, compiled solver set-up and caches are then in place before the measured run."""
+    tiny = {"hover": {**BUDGET["hover"], "pop_size": 10, "generations": 2},
+            "route": {**BUDGET["route"], "pop_size": 4, "iterations": 2}}
+    t = time.perf_counter()
+    x = _scenario(200, 4)
+    for st in STAGES[:STAGES.index(stage) + 1]:
+        x = _call(st, x, 2, tiny)
+    return time.perf_counter() - t
+
+
+def run_stage(stage: str, N: int, M: int, K: int, src: str | None, dst: str, repeats: int = 2) -> dict:
+    """Run one stage in this process after a warm-up; write its output plan to ``dst``; return the best of
+    ``repeats`` wall times and the rise of peak resident memory over the warmed-up process during the first."""
+    from wpcn_opt import Plan
+
+    setup = _warm_up(stage)
+    if stage == "hover":
+        x = _scenario(N, M)
+        x.device_grid  # noqa: B018 - built lazily; part of loading, not of the stage
     else:
-        plan_in = Plan.load(src)
-        plan_in.objectives  # noqa: B018
-        before = _rss_mib()
-        t = time.perf_counter()
-        if stage == "route":
-            plan = uttop.solve_route(plan_in, K=K, algorithm=BUDGET["route"]["algorithm"],
-                                     pop_size=BUDGET["route"]["pop_size"], iterations=BUDGET["route"]["iterations"],
-                                     seed=0, order="as-is").plan
-        else:
-            plan, _ = rf.refine(plan_in)
-            rf.verify(plan)
-        seconds = time.perf_counter() - t
-    peak = _rss_mib() - before
+        x = Plan.load(src)
+        x.objectives  # noqa: B018
+    times = []
+    for i in range(repeats):
+        with _PeakRSS() as mem:
+            t = time.perf_counter()
+            plan = _call(stage, x, K, BUDGET)
+            times.append(time.perf_counter() - t)
+        if i == 0:
+            peak = mem.mib
     plan.save(dst)
     o = plan.objectives
-    return {"seconds": seconds, "peak_mib": max(0.0, peak), "f1": o.f1, "f2": o.f2, "f3": o.f3}
+    return {"seconds": min(times), "seconds_all": times, "warm_up_seconds": setup, "peak_mib": peak,
+            "exact_peak": mem._exact, "f1": o.f1, "f2": o.f2, "f3": o.f3}
 
 
 def _subprocess(stage, N, M, K, src, dst) -> dict:
@@ -170,7 +233,7 @@ def _plot(data, path):
         for ax in axes[:, col]:
             ax.grid(True, which="both", alpha=0.3)
             ax.legend(fontsize=8)
-    fig.suptitle("wpcn-opt scaling at fixed budgets (hover: NSGA-II-KV 20x20, route: PSO-NGDP 20x20, refine)",
+    fig.suptitle("wpcn-opt scaling at fixed budgets (hover: NSGA-II-KV 50x50, route: PSO-NGDP 50x50, refine)",
                  fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -180,8 +243,10 @@ def _plot(data, path):
 def _markdown(data, meta) -> str:
     lines = ["# Scaling of the stages with N, M and K", "",
              f"{meta['when']} on {meta['machine']} (Python {meta['python']}); one BLAS/OpenMP thread per process.",
-             "Budgets: hover NSGA-II-KV pop 20 x 20 generations; route PSO-NGDP pop 20 x 20 iterations; refine "
-             "(powers + waypoints) + verify.  Base point N=1000, M=20, K=10 on paper-4's terrain, seed 0.", ""]
+             "Budgets: hover NSGA-II-KV pop 50 x 50 generations; route PSO-NGDP pop 50 x 50 iterations; refine "
+             "(powers + waypoints) + verify.  Base point N=1000, M=20, K=10 on paper-4's terrain, seed 0.",
+             "seconds: best of 2 runs after a warm-up on a tiny instance; peak MiB: peak RSS during the first run "
+             "above the RSS at its start (VmHWM reset before the run, after gc.collect and malloc_trim).", ""]
     for factor in ("N", "M", "K"):
         lines += [f"## {factor}", "", "| " + factor + " | stage | seconds | peak MiB | f1 | f2 (s) | f3 (m) |",
                   "|---:|---|---:|---:|---:|---:|---:|"]
