@@ -219,13 +219,17 @@ def _plot(data, path):
     names = {"N": "N (devices)", "M": "M (hover points)", "K": "K (waypoints per segment)"}
     for col, factor in enumerate(("N", "M", "K")):
         rows = data["results"][factor]
-        for stage, marker in zip(STAGES, "osd"):
+        for stage, marker, colour in zip(STAGES, "osd", ("C0", "C1", "C2")):
             pts = [(r["value"], r[stage]) for r in rows if stage in r and "seconds" in r[stage]]
             if not pts:
                 continue
             xs = [p[0] for p in pts]
-            axes[0, col].loglog(xs, [p[1]["seconds"] for p in pts], marker=marker, label=stage)
-            axes[1, col].semilogx(xs, [p[1]["peak_mib"] for p in pts], marker=marker, label=stage)
+            axes[0, col].loglog(xs, [p[1]["seconds"] for p in pts], marker=marker, color=colour, label=stage)
+            axes[1, col].semilogx(xs, [p[1]["peak_mib"] for p in pts], marker=marker, color=colour, label=stage)
+        values = [r["value"] for r in rows]
+        for ax in axes[:, col]:
+            ax.set_xticks(values, [str(v) for v in values])
+            ax.minorticks_off()
         axes[0, col].set_title(f"time vs {names[factor]}", fontsize=9)
         axes[1, col].set_xlabel(names[factor], fontsize=9)
         axes[0, col].set_ylabel("seconds", fontsize=9)
@@ -274,6 +278,7 @@ def _markdown(data, meta) -> str:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--replot", action="store_true", help="redraw scaling.png from scaling.json")
     ap.add_argument("--stage", choices=STAGES)
     ap.add_argument("--N", type=int)
     ap.add_argument("--M", type=int)
@@ -284,7 +289,10 @@ def main(argv=None):
     if args.stage:  # worker mode: one stage, result as one JSON line
         print(json.dumps(run_stage(args.stage, args.N, args.M, args.K, args.src, args.dst)))
         return 0
-    from wpcn_opt._jsonio import write_json_atomic, write_text_atomic
+    from wpcn_opt._jsonio import read_json, write_json_atomic, write_text_atomic
+    if args.replot:
+        _plot(read_json(OUT / "scaling.json"), OUT / "scaling.png")
+        return 0
     t0 = time.perf_counter()
     data = sweep(args.quick)
     meta = {"when": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "python": platform.python_version(),
