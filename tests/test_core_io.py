@@ -142,6 +142,8 @@ def test_cli_refuses_non_json_and_missing_files(tmp_path, capsys):
     assert main(["evaluate", str(tmp_path / "nope.json")]) == 2
     assert "Cannot read" in capsys.readouterr().err
     assert main(["scenario", "paper-9"]) == 2
+    assert main(["place", "paper-7", "-o", str(tmp_path / "p.json")]) == 2
+    assert "built-in names are paper-1 .. paper-6" in capsys.readouterr().err
     assert main(["evaluate", str(f), "--spacing", "-1"]) == 2
 
 

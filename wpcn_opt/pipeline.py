@@ -62,12 +62,12 @@ class PipelineConfig:
         check_choice(self.coverage_mode, "coverage_mode", COVERAGE_MODES, owner=o)
         for name in ("refine", "refine_hover", "verify", "coverage_bound"):
             check_bool(getattr(self, name), name, owner=o)
-        if not isinstance(self.hover_algorithm, str):
-            raise ValidationError(f"The 'hover_algorithm' field of {o} must be a string. "
-                                  f"Got {self.hover_algorithm!r} instead.")
-        if self.route_algorithm is not None and not isinstance(self.route_algorithm, str):
-            raise ValidationError(f"The 'route_algorithm' field of {o} must be a string or None. "
-                                  f"Got {self.route_algorithm!r} instead.")
+        # names are checked here, before any stage runs, not after minutes of hover search
+        from heuristics.upaop import ALGORITHMS as HOVER_ALGORITHMS
+        from heuristics.uttop import ALGORITHMS as ROUTE_ALGORITHMS
+        check_choice(self.hover_algorithm, "hover_algorithm", tuple(HOVER_ALGORITHMS), owner=o)
+        if self.route_algorithm is not None:
+            check_choice(self.route_algorithm, "route_algorithm", tuple(ROUTE_ALGORITHMS), owner=o)
 
     def replace(self, **changes) -> PipelineConfig:
         return dataclasses.replace(self, **changes)

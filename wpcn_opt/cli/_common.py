@@ -21,6 +21,9 @@ def load_scenario(spec: str, seed: int | None = None) -> Scenario:
     m = _BUILTIN.match(spec)
     if m and not Path(spec).exists():
         return Scenario.paper(int(m.group(1)), seed=0 if seed is None else seed)
+    if re.match(r"^paper-\w*$", spec) and not Path(spec).exists():
+        raise ValidationError(f"Unknown built-in scenario {spec!r}; the built-in names are paper-1 .. paper-6 "
+                              "(or give a scenario file).")
     data = read_json(spec)
     if isinstance(data, dict) and data.get("format") == "wpcn-plan":
         raise ValidationError(f"'{spec}' is a plan file; this command takes a scenario (wpcn-scenario) file or a "

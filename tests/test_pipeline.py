@@ -1,0 +1,46 @@
+"""The pipeline library call: configuration validation and one end-to-end run on a small budget."""
+
+import numpy as np
+import pytest
+
+from wpcn_opt import Scenario, ValidationError
+from wpcn_opt.pipeline import PipelineConfig, run_pipeline
+
+
+@pytest.mark.parametrize("field,value,match", [
+    ("hover_algorithm", "nsga3", "hover_algorithm"),
+    ("route_algorithm", "aco", "route_algorithm"),
+    ("hover_generations", 0, "hover_generations"),
+    ("n_waypoints", -1, "n_waypoints"),
+    ("selection", "best", "selection"),
+    ("order", "random", "order"),
+    ("coverage_mode", "all", "coverage_mode"),
+    ("refine", "yes", "refine"),
+])
+def test_bad_config_refused_before_running(field, value, match):
+    with pytest.raises(ValidationError, match=match):
+        PipelineConfig(**{field: value})
+
+
+def test_config_round_trip_and_unknown_keys():
+    c = PipelineConfig(seed=3, route_algorithm=None)
+    assert PipelineConfig.from_dict(c.to_dict()) == c
+    with pytest.raises(ValidationError, match="colour"):
+        PipelineConfig.from_dict({"colour": 1})
+
+
+def test_small_pipeline_end_to_end_is_verified_and_never_worse():
+    sc = Scenario.paper(1, seed=0)
+    res = run_pipeline(sc, hover_pop_size=12, hover_generations=5, route_pop_size=8, route_iterations=5,
+                       n_waypoints=4, coverage_bound=False, seed=2)
+    h, o = res.heuristic_plan.objectives, res.plan.objectives
+    assert o.f1 == h.f1 and o.f2 <= h.f2 and o.f3 <= h.f3 * (1 + 1e-12)
+    assert res.verified is True and res.plan.constraint_report()["feasible"]
+    assert res.plan.n_waypoints == 4
+    assert set(res.stage_seconds) == {"hover", "route", "refine", "verify"}
+    s = res.summary()
+    assert s["covered_devices"] == o.f1 and s["f3_m"] == o.f3 and s["coverage_bound"] is None
+    again = run_pipeline(sc, res.config)  # same seed, same plan (provenance holds timings, so not compared)
+    for field in ("hover_points", "waypoints", "charging_power_w", "device_power_w"):
+        np.testing.assert_array_equal(getattr(again.plan, field), getattr(res.plan, field))
+    assert again.plan.objectives == o
