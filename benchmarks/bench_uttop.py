@@ -9,7 +9,8 @@ resumes; delete benchmarks/results/uttop.json to start afresh):
   the operators), fewer seeds;
 - ``tsp``: PSO-NGDP with the tour ordered as a TSP first (f3 with and without ordering);
 - ``ablation``: PSO-NGDP with per-particle selection and bests (``segment_wise=False``), fewer seeds;
-- ``sweep``: K = 5, 15, 20 for PSO-NGDP and PSO (K = 10 is ``main``), fewer seeds.
+- ``sweep``: K = 5, 15, 20 for PSO-NGDP and PSO (K = 10 is ``main``), fewer seeds;
+- ``timing``: PSO-NGDP on scenario 4, seed 0, three times (the speed target).
 
 Per run: f3 (verified collision-free, 0.25 m sampling), f3 / straight-line tour of the flown order (its lower
 bound), wall and CPU seconds of ``solve_route``.  Results: benchmarks/results/uttop.json and uttop.md.
@@ -59,6 +60,9 @@ def run_one(plan, algorithm, seed, K, order, options, iterations):
 
 
 def jobs(parts, seeds, small_seeds):
+    if "timing" in parts:  # the speed target: scenario 4, the paper's budget, repeated on a quiet machine
+        for r in range(3):
+            yield f"timing|4|pso-ngdp|0|r{r}", 4, "pso-ngdp", 0, 10, "as-is", None
     for k in SCENARIOS:
         if "main" in parts:
             for a in ALGORITHMS:
@@ -149,6 +153,14 @@ def report(data, iterations):
         if rows:
             md += [f"K sweep, scenario {k}:", "", table(rows, ["algorithm", "K", "seeds", "mean f3", "std", "min",
                                                                "f3/straight", "wall s", "CPU s"]), ""]
+    timing = [runs[key] for key in runs if key.startswith("timing|")]
+    if timing:
+        w = sorted(r["seconds"] for r in timing)
+        c = sorted(r["cpu_seconds"] for r in timing)
+        summary["timing|4|pso-ngdp"] = {"wall_s": w, "cpu_s": c}
+        md += ["## Speed", "", f"PSO-NGDP, scenario 4 (M = 20, K = 10, pop 50, 300 iterations), seed 0, run "
+               f"{len(w)} times alone under the benchmark lock: wall {', '.join(f'{v:.2f}' for v in w)} s "
+               f"(CPU {', '.join(f'{v:.2f}' for v in c)} s).", ""]
     data["summary"] = summary
     return "\n".join(md)
 
