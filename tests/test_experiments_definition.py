@@ -41,6 +41,8 @@ def _with(**changes):
     (_with(sweep={"n_devices": [10, 20], "coverage_radius_m": [20.0], "combine": "zip"}), r"equal length"),
     (_with(sweep={"n_waypoints": [3]}), r"needs a \[route\] table"),
     (_with(sweep={"speed": [3]}), r"\[sweep\] has unknown key\(s\) \['speed'\]"),
+    (_with(scenarios={"names": ["paper-1", "paper-1"]}), r"repeats a scenario"),
+    (_with(scenarios={"names": ["paper-1", "paper-2"], "device_seed": [1]}), r"one seed per scenario \(2\)"),
 ])
 def test_bad_definitions_name_the_field(data, match):
     with pytest.raises(ValidationError, match=match):
@@ -122,12 +124,26 @@ def test_full_protocol_file():
     assert {t.algorithm for t in trials if t.kind == "route"} == {"pso-ngdp", "cs", "de", "fa", "ga", "pso"}
     assert {t.seed for t in trials} == set(range(30))
     assert {t.label for t in trials} == {f"paper-{k}" for k in range(1, 7)} | {f"paper-{k} K=10" for k in range(1, 7)}
+    seeds = {t.definition["scenario"]["name"]: t.definition["scenario"]["device_seed"] for t in trials}
+    assert seeds == {"paper-1": 0, "paper-2": 0, "paper-3": 1, "paper-4": 0, "paper-5": 0, "paper-6": 0}
     nsga = next(t for t in hover if t.algorithm == "nsga2-kv")
     assert nsga.definition["budget"] == {"pop_size": 50, "generations": 300}
     r = next(t for t in trials if t.kind == "route")
     assert r.definition["budget"] == {"n_waypoints": 10, "pop_size": 50, "iterations": 300}
     assert exp.coverage_mode == "paper"
     assert len(load_experiment(ROOT / "experiments" / "ci.toml").trials()) < 40
+
+
+def test_device_seeds_per_scenario_and_per_trial():
+    per = expand(parse_experiment(_with(scenarios={"names": ["paper-1", "paper-2"], "device_seed": [4, 7]})))
+    assert {(t.definition["scenario"]["name"], t.definition["scenario"]["device_seed"]) for t in per} == {
+        ("paper-1", 4), ("paper-2", 7)}
+    trial = expand(parse_experiment(_with(scenarios={"names": ["paper-1"], "device_seed": "trial"},
+                                          trials={"seeds": [3, 5]})))
+    assert {(t.seed, t.definition["scenario"]["device_seed"]) for t in trial} == {(3, 3), (5, 5)}
+    # a fixed integer seed keeps the keys it had before per-scenario seeds existed (the variant is unchanged)
+    assert expand(parse_experiment(BASE))[0].definition["scenario"] == {
+        "name": "paper-1", "file_sha256": None, "device_seed": 0, "params": {}}
 
 
 def test_scenario_variants():

@@ -230,9 +230,18 @@ def parse_experiment(data: dict, *, source: str | None = None, base_dir=None) ->
         h = scenario_sha256(sdata)
         files[h] = sdata
         names.append({"name": sdata["name"], "file_sha256": h})
+    if len({n["name"] for n in names}) != len(names):
+        w.fail("[scenarios] names", "repeats a scenario (use device_seed = \"trial\" for several layouts).")
     dseed = sc.get("device_seed", 0)
-    if dseed != "trial":
+    if isinstance(dseed, list):
+        if len(dseed) != len(names):
+            w.fail("[scenarios] device_seed", f"as a list needs one seed per scenario ({len(names)}). "
+                                              f"Got {len(dseed)} instead.")
+        dseed = [w.int(v, f"[scenarios] device_seed[{i}]", lo=0) for i, v in enumerate(dseed)]
+    elif dseed != "trial":
         dseed = w.int(dseed, "[scenarios] device_seed", lo=0)
+    for i, entry in enumerate(names):  # the seed each scenario's devices are drawn from: an int or "trial"
+        entry["device_seed"] = dseed[i] if isinstance(dseed, list) else dseed
     out["scenarios"] = {"names": names, "device_seed": dseed}
 
     tr = data["trials"]
@@ -321,11 +330,10 @@ def _check_variants(exp: Experiment, w: _Where):
     """Build each distinct scenario variant once so a bad sweep value fails now, naming the value."""
     from ._scenarios import build_scenario
     seen = set()
-    dseed = exp.data["scenarios"]["device_seed"]
     for sc in exp.data["scenarios"]["names"]:
         for combo in _combos(exp.data["sweep"]):
             params = {k: v for k, v in combo.items() if k != "n_waypoints"}
-            variant = _variant(sc, 0 if dseed == "trial" else dseed, params)
+            variant = _variant(sc, 0 if sc["device_seed"] == "trial" else sc["device_seed"], params)
             tag = json.dumps(variant, sort_keys=True)
             if tag in seen:
                 continue
@@ -374,8 +382,8 @@ def expand(exp: Experiment) -> list[Trial]:
                          seed=seed, params=dict(variant["params"])))
 
     for seed in d["seeds"]:
-        dseed = seed if d["scenarios"]["device_seed"] == "trial" else d["scenarios"]["device_seed"]
         for sc in d["scenarios"]["names"]:
+            dseed = seed if sc["device_seed"] == "trial" else sc["device_seed"]
             for combo in _combos(d["sweep"]):
                 sparams = {k: v for k, v in combo.items() if k != "n_waypoints"}
                 variant = _variant(sc, dseed, sparams)
