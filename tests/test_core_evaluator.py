@@ -103,6 +103,16 @@ def test_tour_is_never_shorter_than_straight_line(seed, k):
     assert tour_length_m(Q, W) >= tour_length_m(Q, np.zeros((5, 0, 3))) - 1e-9
 
 
+def test_tour_length_broadcasts_one_tour_over_a_swarm():
+    rng = np.random.default_rng(1)
+    Q = rng.uniform(0, 500, (4, 3))
+    W = rng.uniform(0, 500, (6, 4, 2, 3))
+    swarm = tour_length_m(Q, W)
+    assert swarm.shape == (6,)
+    for p in range(6):
+        assert swarm[p] == pytest.approx(tour_length_m(Q, W[p]), rel=1e-14)
+
+
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 10_000), pc_lo=st.floats(1.0, 2.9), dp=st.floats(0.01, 0.1))
 def test_charging_time_non_increasing_in_power(seed, pc_lo, dp):

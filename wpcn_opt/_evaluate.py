@@ -141,9 +141,13 @@ def evaluate_hover(scenario, hover_points, charging_power_w, device_power_w, *, 
 
 def tour_nodes(hover_points, waypoints) -> np.ndarray:
     """The closed tour's vertices in flight order, shape ``(..., M * (K + 1), 3)``:
-    q_1, w_1^1..w_1^K, q_2, ..., q_M, w_M^1..w_M^K (then back to q_1)."""
+    q_1, w_1^1..w_1^K, q_2, ..., q_M, w_M^1..w_M^K (then back to q_1).  Leading axes of ``hover_points``
+    ``(..., M, 3)`` and ``waypoints`` ``(..., M, K, 3)`` broadcast."""
     q = np.asarray(hover_points, dtype=float)
     w = np.asarray(waypoints, dtype=float)
+    lead = np.broadcast_shapes(q.shape[:-2], w.shape[:-3])  # e.g. one tour's hover points, a swarm's waypoints
+    q = np.broadcast_to(q, lead + q.shape[-2:])
+    w = np.broadcast_to(w, lead + w.shape[-3:])
     nodes = np.concatenate([q[..., None, :], w], axis=-2)
     return nodes.reshape(*nodes.shape[:-3], -1, 3)
 

@@ -146,7 +146,7 @@ def run_pipeline(scenario: Scenario, config: PipelineConfig | None = None, *, pr
     if config.route_algorithm is not None and config.n_waypoints > 0:
         route = solve_route(plan, K=config.n_waypoints, algorithm=config.route_algorithm,
                             pop_size=config.route_pop_size, iterations=config.route_iterations, seed=config.seed,
-                            order=config.order, progress=progress)
+                            order=config.order, progress=progress, report_as_is=False)
         plan = route.plan
     elif config.order == "tsp":
         from heuristics.uttop import order_tour
