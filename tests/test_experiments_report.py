@@ -4,6 +4,7 @@ three output formats, box plots; the store itself; the CLI commands."""
 from __future__ import annotations
 
 import csv
+import importlib.util
 import io
 import math
 import sqlite3
@@ -190,8 +191,10 @@ def test_cli(stored, tmp_path, capsys):
 @pytest.mark.parametrize("argv, message", [
     (["experiment", "run", "missing.toml", "--store", "x.sqlite"], "Cannot read 'missing.toml'"),
     (["experiment", "report", "missing.sqlite"], "no such result store"),
-    (["experiment", "run", "E", "--store", "x.sqlite", "--scheduler", "tcp://127.0.0.1:9", "--timeout", "1"],
-     "Cannot reach the Dask scheduler at tcp://127.0.0.1:9"),
+    pytest.param(["experiment", "run", "E", "--store", "x.sqlite", "--scheduler", "tcp://127.0.0.1:9", "--timeout",
+                  "1"], "Cannot reach the Dask scheduler at tcp://127.0.0.1:9",
+                 marks=pytest.mark.skipif(importlib.util.find_spec("distributed") is None,
+                                          reason="needs the [dask] extra")),
 ])
 def test_cli_errors_are_one_line(argv, message, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
