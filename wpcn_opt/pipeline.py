@@ -149,7 +149,7 @@ def run_pipeline(scenario: Scenario, config: PipelineConfig | None = None, *, pr
                             order=config.order, progress=progress, report_as_is=False)
         plan = route.plan
     elif config.order == "tsp":
-        from heuristics.uttop import order_tour
+        from ._tour import order_tour
         perm = order_tour(plan.hover_points, method="tsp")
         plan = plan.replace(hover_points=plan.hover_points[perm], charging_power_w=plan.charging_power_w[perm])
     seconds["route"] = time.perf_counter() - t

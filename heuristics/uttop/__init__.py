@@ -6,6 +6,8 @@
 - tour ordering (beyond the paper): :func:`order_tour`, :func:`tour_length`.
 """
 
+from wpcn_opt._tour import ORDER_METHODS, order_tour, tour_length, tsp_tour
+
 from ._algorithm import RouteAlgorithm, SearchOutcome
 from ._cs import CS
 from ._de import DE
@@ -19,7 +21,6 @@ from ._pso import PSO
 from ._pso_ngdp import PSONGDP
 from ._repair import finalize_route, route_clearance
 from ._solve import ALGORITHMS, RouteResult, make_algorithm, route_hover_points, solve_route
-from ._tour import ORDER_METHODS, order_tour, tour_length, tsp_tour
 
 __all__ = ["solve_route", "route_hover_points", "RouteResult", "ALGORITHMS", "make_algorithm", "RouteNotFound",
            "RouteProblem", "RouteAlgorithm", "SearchOutcome", "PSONGDP", "PSO", "DE", "GA", "CS", "FA",

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from wpcn_opt import Plan, ValidationError, tour_length_m
+from wpcn_opt._tour import ORDER_METHODS, order_tour, tour_length
 from wpcn_opt._validation import check_array, check_bool, check_choice, check_int
 
 from ._cs import CS
@@ -18,7 +19,6 @@ from ._problem import RouteProblem
 from ._pso import PSO
 from ._pso_ngdp import PSONGDP
 from ._repair import finalize_route
-from ._tour import ORDER_METHODS, order_tour, tour_length
 
 __all__ = ["ALGORITHMS", "RouteResult", "solve_route", "route_hover_points", "make_algorithm"]
 

@@ -1,5 +1,7 @@
 """Tour ordering (beyond the paper): the order in which the hover points are flown.
 
+Core, because both the route stage (``heuristics.uttop``) and ``refine``'s optional order part use it.
+
 The paper flies the hover points in the order its GA left them.  The straight-line closed tour through them
 (``tour_length(Q)``, f3 with no waypoints) is a lower bound of f3 for that order, so ordering the tour as a
 travelling-salesman problem on 3D distances before the waypoint search shortens the route by about what it
@@ -16,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wpcn_opt._validation import check_array, check_choice, check_real
+from ._validation import check_array, check_choice, check_real
 
 __all__ = ["order_tour", "tsp_tour", "tour_length", "ORDER_METHODS", "HELD_KARP_MAX"]
 
