@@ -156,6 +156,8 @@ def test_constraint_report_flags_a_segment_through_a_hill(paper1):
     assert rep["clearance"]["count"] == int((segs < paper1.clearance_m).sum())
     assert rep["clearance"]["min_clearance_m"] == pytest.approx(segs.min())
     assert rep["feasible"] is (rep["clearance"]["count"] == 0 and rep["C4"]["satisfied"])
+    # K-means at z = Zmin lifted over hills meets the hover stage's constraints; its straight tour does not
+    assert rep["feasible_hover"] is True and rep["feasible_route"] is False and rep["feasible"] is False
 
 
 def test_straight_tour_over_flat_ground_is_feasible():

@@ -8,6 +8,8 @@ Reading of the paper used here:
 - C11 (``R_ij >= R_th``) is part of the coverage definition (DESIGN.md 4): a device in range whose rate is
   below R_th is not covered, so C11 holds for every served pair by construction; ``count`` reports how many
   in-range pairs were excluded by it.
+- ``feasible_hover`` (C1-C4, C9-C11, the hover stage's), ``feasible_route`` (C5-C8 and clearance, the route
+  stage's) and ``feasible`` (both).
 - ``clearance``: every point of every flown piece, sampled at most ``spacing_m`` apart, is at least
   ``clearance_m`` above the terrain (DESIGN.md 4, "collision-free").
 """
@@ -16,7 +18,11 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["constraint_report"]
+__all__ = ["constraint_report", "HOVER_CONSTRAINTS", "ROUTE_CONSTRAINTS"]
+
+#: the constraints of UPAOP (hover points and powers) and of UTTOP (the flown route)
+HOVER_CONSTRAINTS = ("C1", "C2", "C3", "C4", "C9", "C10", "C11")
+ROUTE_CONSTRAINTS = ("C5", "C6", "C7", "C8", "clearance")
 
 
 def _box(values, lo, hi, text):
@@ -58,5 +64,9 @@ def constraint_report(plan, spacing_m: float = 0.25) -> dict:
     }
     report["clearance"]["min_clearance_m"] = float(clearance.min()) if clearance.size else float("inf")
     report["clearance"]["colliding_segments"] = [int(i) for i in np.flatnonzero(clearance < margin)]
-    report["feasible"] = all(v["satisfied"] for k, v in report.items() if isinstance(v, dict))
+    # UPAOP's constraints (Eq. 18) and UTTOP's (Eq. 19) separately: a hover-stage plan has no route yet, and its
+    # straight-line tour may well cross a hill
+    report["feasible_hover"] = all(report[k]["satisfied"] for k in HOVER_CONSTRAINTS)
+    report["feasible_route"] = all(report[k]["satisfied"] for k in ROUTE_CONSTRAINTS)
+    report["feasible"] = report["feasible_hover"] and report["feasible_route"]
     return report

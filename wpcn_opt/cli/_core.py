@@ -85,7 +85,8 @@ def _evaluate(args) -> int:
     print(format_table(["constraint", "ok", "violations", "worst", "meaning"],
                        [[k, "yes" if v["satisfied"] else "NO", v["count"], v["worst"], v["text"]]
                         for k, v in cons.items() if isinstance(v, dict)]))
-    print(f"min clearance {cons['clearance']['min_clearance_m']:.4g} m; feasible: {cons['feasible']}")
+    print(f"min clearance {cons['clearance']['min_clearance_m']:.4g} m; hover constraints (C1-C4, C9-C11) met: "
+          f"{cons['feasible_hover']}; route constraints (C5-C8, clearance) met: {cons['feasible_route']}")
     return 0
 
 
