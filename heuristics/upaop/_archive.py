@@ -8,9 +8,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from wpcn_opt._validation import check_int
+
+from ._base import HoverAlgorithm
 from ._front import non_dominated
 
-__all__ = ["Archive", "DEFAULT_ARCHIVE_SIZE"]
+__all__ = ["Archive", "ArchiveAlgorithm", "DEFAULT_ARCHIVE_SIZE"]
 
 #: ArchiveMaxSize of the reference code of MODA and MSSA
 DEFAULT_ARCHIVE_SIZE = 100
@@ -64,3 +67,15 @@ class Archive:
     def enemy(self) -> np.ndarray:
         """An archive member from a crowded region (roulette on rank)."""
         return self.X[self._roulette(self.ranks(self.F).astype(float))]
+
+
+class ArchiveAlgorithm(HoverAlgorithm):
+    """Base of the archive-based swarms (MODA, MSSA): adds the ``archive_size`` parameter."""
+
+    def __init__(self, *, pop_size: int = 50, generations: int = 300, archive_size: int = DEFAULT_ARCHIVE_SIZE):
+        super().__init__(pop_size=pop_size, generations=generations)
+        self.archive_size = archive_size
+
+    def _validate(self):
+        super()._validate()
+        self.archive_size = check_int(self.archive_size, "archive_size", owner=self._owner, lo=2, hi=100_000)

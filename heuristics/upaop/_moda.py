@@ -24,10 +24,8 @@ import numpy as np
 from scipy.spatial.distance import cdist
 from scipy.special import gamma
 
-from wpcn_opt._validation import check_int
-
-from ._archive import DEFAULT_ARCHIVE_SIZE, Archive
-from ._base import HoverAlgorithm, Run
+from ._archive import Archive, ArchiveAlgorithm
+from ._base import Run
 from ._init import random_population
 
 __all__ = ["MODA", "levy_flight"]
@@ -41,18 +39,10 @@ def levy_flight(rng: np.random.Generator, shape, beta: float = 1.5) -> np.ndarra
     return 0.01 * r1 * sigma / np.abs(r2) ** (1 / beta)
 
 
-class MODA(HoverAlgorithm):
+class MODA(ArchiveAlgorithm):
     """Multi-objective dragonfly algorithm with an archive of ``archive_size`` non-dominated solutions."""
 
     name = "moda"
-
-    def __init__(self, *, pop_size: int = 50, generations: int = 300, archive_size: int = DEFAULT_ARCHIVE_SIZE):
-        super().__init__(pop_size=pop_size, generations=generations)
-        self.archive_size = archive_size
-
-    def _validate(self):
-        super()._validate()
-        self.archive_size = check_int(self.archive_size, "archive_size", owner=self._owner, lo=2, hi=100_000)
 
     def _run(self, run: Run):
         enc, rng = run.encoding, run.rng

@@ -15,10 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from wpcn_opt._validation import check_int
-
-from ._archive import DEFAULT_ARCHIVE_SIZE, Archive
-from ._base import HoverAlgorithm, Run
+from ._archive import Archive, ArchiveAlgorithm
+from ._base import Run
 from ._init import random_population
 
 __all__ = ["MSSA", "follower_matrix"]
@@ -35,18 +33,10 @@ def follower_matrix(k: int) -> np.ndarray:
     return W
 
 
-class MSSA(HoverAlgorithm):
+class MSSA(ArchiveAlgorithm):
     """Multi-objective salp swarm algorithm with an archive of ``archive_size`` non-dominated solutions."""
 
     name = "mssa"
-
-    def __init__(self, *, pop_size: int = 50, generations: int = 300, archive_size: int = DEFAULT_ARCHIVE_SIZE):
-        super().__init__(pop_size=pop_size, generations=generations)
-        self.archive_size = archive_size
-
-    def _validate(self):
-        super()._validate()
-        self.archive_size = check_int(self.archive_size, "archive_size", owner=self._owner, lo=2, hi=100_000)
 
     def _run(self, run: Run):
         enc, rng = run.encoding, run.rng
