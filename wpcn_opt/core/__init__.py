@@ -29,6 +29,7 @@ from ._evaluate import (
                         tour_nodes,
 )
 from ._jsonio import read_json, write_json_atomic, write_text_atomic
+from ._mission import HoverStop, Sortie
 from ._params import PowerBounds, RadioParams, UAVParams
 from ._physics import (
                         achievable_rate_bps,
@@ -64,7 +65,8 @@ from ._terrain import GaussianHills, Obstacle, Terrain, TerrainMesh, mesh_error_
 __version__ = "0.1.0"
 
 __all__ = [
-    "Scenario", "Plan", "Objectives", "Obstacle", "Terrain", "GaussianHills", "TerrainMesh", "sagitta_dip_m",
+    "Scenario", "Plan", "Objectives", "Sortie", "HoverStop", "Obstacle", "Terrain", "GaussianHills", "TerrainMesh",
+    "sagitta_dip_m",
     "mesh_error_bound_m", "RadioParams", "PowerBounds", "UAVParams",
     "evaluate_hover", "HoverEvaluation", "PairTable", "COVERAGE_MODES", "tour_length_m", "tour_nodes",
     "flown_segments", "segment_clearance_m", "constraint_report", "draw_devices",

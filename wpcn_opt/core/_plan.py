@@ -131,6 +131,13 @@ class Plan:
         """Flight and hover energy in J (Eq. 11 at the scenario's cruise speed)."""
         return route_energy_j(self.objectives.f3, float(self.evaluation.hover_time_s.sum()), self.scenario.uav)
 
+    @cached_property
+    def sorties(self) -> tuple:
+        """The flights from home to home (``core._mission.Sortie``): for a plan without a home, the closed tour
+        as one sortie from the ground below its first hover point."""
+        from ._mission import closed_tour_sortie
+        return (closed_tour_sortie(self),)
+
     def served_by(self) -> np.ndarray:
         """(N,) index of the hover point serving each device, -1 if none (distinct mode: at most one)."""
         p = self.evaluation.pairs
