@@ -54,6 +54,7 @@ COMMAND_MODULES = (
     "wpcn_opt.cli._route",
     "wpcn_opt.cli._experiment",
     "wpcn_opt.cli._view",
+    "wpcn_opt.cli._report",
 )
 
 

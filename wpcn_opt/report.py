@@ -1,0 +1,380 @@
+"""A mission report: one self-contained document per plan, in HTML or markdown (docs/report.md).
+
+``mission_report(plan)`` gathers the numbers the document shows into a ``MissionReport``, reading the mission
+only through ``plan.sorties`` (any number of sorties) and the plan's objectives; ``report_sections`` turns it
+into titled paragraphs and tables; ``report_html`` and ``report_markdown`` render those, so both formats show
+the same text.  ``write_report`` draws the pictures (``wpcn_opt.plots``) and writes the file atomically.
+
+An HTML report embeds its pictures as base64 PNG and references nothing outside itself (no URL, no script).
+A markdown file cannot embed a picture that every reader shows, so a markdown report links PNG files written
+beside it (``report-coverage.png``, ...) in a folder the user names, and has none otherwise.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .core._errors import ValidationError, format_value
+from .core._evaluate import CLEARANCE_CHECK_SPACING_M, segment_clearance_m
+from .core._jsonio import check_output_path, write_text_atomic
+from .core._mission import Sortie
+from .core._plan import Objectives, Plan
+from .core._validation import check_choice, check_real
+
+__all__ = ["mission_report", "report_sections", "report_html", "report_markdown", "write_report",
+           "report_format", "MissionReport", "SortieSummary", "StopSchedule", "LeastClearance", "Section",
+           "DOCUMENT_FORMATS", "REPORT_PICTURES", "PICTURE_PREFIX", "CLEARANCE_LOCATION_STEP_M", "J_PER_WH"]
+
+#: the document formats, by name, and the file suffixes that select each
+DOCUMENT_FORMATS = {"html": (".html", ".htm"), "md": (".md", ".markdown")}
+#: the pictures of a report (kinds of ``wpcn_opt.plots.plot_plan``) and their captions
+REPORT_PICTURES = {"coverage": "Coverage map: devices served and not, hover points in flight order, the route",
+                   "trajectory": "The route over the terrain (3D)"}
+#: markdown pictures are written as ``report-<kind>.png`` in the folder the user names
+PICTURE_PREFIX = "report-"
+#: step of the search for where the least clearance lies on its piece, m: the point shown lies within half a
+#: step of the part of the piece whose proven bound is least (display precision, not a safety margin)
+CLEARANCE_LOCATION_STEP_M = 0.1
+#: joules in one watt-hour
+J_PER_WH = 3600.0
+
+
+# ---------------------------------------------------------------------------------------------- the numbers
+@dataclass(frozen=True)
+class StopSchedule:
+    """One hold of a sortie, with its times from that sortie's take-off."""
+
+    sortie: int                   #: sortie number, from 1
+    hover_point: int              #: hover point number, from 1 (row of ``plan.hover_points`` + 1)
+    position_m: tuple             #: (x, y, z) where the UAV holds
+    arrive_s: float               #: arrival, seconds after take-off
+    charging_s: float
+    upload_s: float
+    hold_s: float
+    charging_power_w: float
+    devices: tuple                #: indices of the devices served here (rows of ``scenario.devices_m``)
+
+    @property
+    def leave_s(self) -> float:
+        return self.arrive_s + self.hold_s
+
+
+@dataclass(frozen=True)
+class LeastClearance:
+    """The least proven clearance of a set of flown pieces and where it lies."""
+
+    clearance_m: float            #: ``segment_clearance_m`` of the lowest piece
+    sortie: int                   #: sortie number, from 1
+    piece: int                    #: index of the piece in the sortie's ``path_m`` (from vertex ``piece``)
+    leg: str                      #: the leg it belongs to, e.g. "hover point 2 to hover point 3, piece 1 of 3"
+    point_m: tuple                #: (x, y, z) of the lowest point (within ``CLEARANCE_LOCATION_STEP_M / 2``)
+
+
+@dataclass(frozen=True)
+class SortieSummary:
+    number: int
+    hover_points: tuple           #: hover point numbers in flight order
+    flight_length_m: float
+    flight_time_s: float
+    hover_time_s: float
+    mission_time_s: float
+    flight_j: float
+    hover_j: float
+    total_j: float
+    clearance: LeastClearance
+
+    @property
+    def total_wh(self) -> float:
+        return self.total_j / J_PER_WH
+
+
+@dataclass(frozen=True)
+class MissionReport:
+    title: str
+    scenario: str
+    coverage_mode: str
+    n_devices: int
+    required_clearance_m: float
+    objectives: Objectives
+    served: tuple                 #: device indices served by some hold
+    unserved: tuple               #: the other devices
+    sorties: tuple                #: one ``SortieSummary`` per sortie
+    stops: tuple                  #: one ``StopSchedule`` per hold, sortie by sortie
+    battery_j: float | None       #: the battery budget of one sortie, or None where none is set
+
+    @property
+    def mission_time_s(self) -> float:
+        """The sorties flown one after another (time on the ground between them is not counted)."""
+        return float(sum(s.mission_time_s for s in self.sorties))
+
+    @property
+    def energy_j(self) -> float:
+        return float(sum(s.total_j for s in self.sorties))
+
+    @property
+    def clearance(self) -> LeastClearance:
+        return min((s.clearance for s in self.sorties), key=lambda c: c.clearance_m)
+
+
+def mission_report(plan: Plan, *, sorties=None, battery_j: float | None = None, title: str | None = None
+                   ) -> MissionReport:
+    """The report of ``plan`` flown as ``sorties`` (default ``plan.sorties``); ``battery_j`` is the energy one
+    sortie may use (None: no battery budget set)."""
+    sorties = tuple(plan.sorties if sorties is None else sorties)
+    if not sorties or not all(isinstance(s, Sortie) for s in sorties):
+        raise ValidationError(f"A mission report needs one or more Sortie objects. Got {format_value(sorties)}.")
+    if battery_j is not None:
+        battery_j = check_real(battery_j, "battery_j", owner="mission_report", lo=0.0, lo_open=True,
+                               noun="parameter")
+    sc = plan.scenario
+    summaries, stops = [], []
+    for number, s in enumerate(sorties, start=1):
+        energy = s.energy_j(sc.uav)
+        summaries.append(SortieSummary(
+            number=number, hover_points=tuple(st.hover_index + 1 for st in s.stops),
+            flight_length_m=s.flight_length_m, flight_time_s=s.flight_time_s, hover_time_s=s.hover_time_s,
+            mission_time_s=s.mission_time_s, flight_j=energy["flight_j"], hover_j=energy["hover_j"],
+            total_j=energy["total_j"], clearance=_least_clearance(sc.terrain, s, number)))
+        stops += _schedule(s, number)
+    served = sorted({d for st in stops for d in st.devices})
+    return MissionReport(
+        title=title or f"{sc.name}: mission report", scenario=sc.name, coverage_mode=plan.coverage_mode,
+        n_devices=sc.n_devices, required_clearance_m=float(sc.clearance_m), objectives=plan.objectives,
+        served=tuple(served), unserved=tuple(sorted(set(range(sc.n_devices)) - set(served))),
+        sorties=tuple(summaries), stops=tuple(stops), battery_j=battery_j)
+
+
+def _schedule(s: Sortie, number: int) -> list:
+    """The holds of sortie ``s``: arrival = (climb + path flown so far) / speed + the holds before."""
+    along_m = np.concatenate([[0.0], np.cumsum(np.sqrt((np.diff(s.path_m, axis=0) ** 2).sum(-1)))])
+    held_s, out = 0.0, []
+    for st in s.stops:
+        arrive = (abs(s.climb_m) + float(along_m[st.path_index])) / s.speed_mps + held_s
+        out.append(StopSchedule(sortie=number, hover_point=st.hover_index + 1,
+                                position_m=tuple(float(v) for v in s.path_m[st.path_index]), arrive_s=arrive,
+                                charging_s=st.charging_s, upload_s=st.upload_s, hold_s=st.hold_s,
+                                charging_power_w=st.charging_power_w, devices=tuple(st.devices)))
+        held_s += st.hold_s
+    return out
+
+
+def _least_clearance(terrain, s: Sortie, number: int) -> LeastClearance:
+    """The lowest of the pieces of ``path_m`` by the proven bound ``segment_clearance_m``, located by cutting
+    that piece into parts of at most ``CLEARANCE_LOCATION_STEP_M`` and taking the middle of the part whose bound
+    is least.  The vertical climb and descent are left out: they start and end on the ground at home."""
+    a, b = s.path_m[:-1], s.path_m[1:]
+    bound = segment_clearance_m(terrain, a, b, CLEARANCE_CHECK_SPACING_M)
+    i = int(np.argmin(bound))
+    n = max(1, int(np.ceil(np.linalg.norm(b[i] - a[i]) / CLEARANCE_LOCATION_STEP_M)))
+    t = np.linspace(0.0, 1.0, n + 1)[:, None]
+    cuts = a[i] + t * (b[i] - a[i])
+    part = int(np.argmin(segment_clearance_m(terrain, cuts[:-1], cuts[1:], CLEARANCE_CHECK_SPACING_M)))
+    point = (cuts[part] + cuts[part + 1]) / 2
+    return LeastClearance(clearance_m=float(bound[i]), sortie=number, piece=i, leg=_leg(s, i),
+                          point_m=tuple(float(v) for v in point))
+
+
+def _leg(s: Sortie, piece: int) -> str:
+    """The leg of piece ``piece`` of ``path_m``: from the hold before it (or home) to the hold after it (or
+    home), and which of that leg's pieces it is."""
+    before = [st for st in s.stops if st.path_index <= piece]
+    after = [st for st in s.stops if st.path_index > piece]
+    start = before[-1].path_index if before else 0
+    end = after[0].path_index if after else len(s.path_m) - 1
+    name = "from " + (f"hover point {before[-1].hover_index + 1}" if before else "home") + " to " + \
+           (f"hover point {after[0].hover_index + 1}" if after else "home")
+    return f"{name}, piece {piece - start + 1} of {end - start}"
+
+
+# ---------------------------------------------------------------------------------------------- the text
+@dataclass(frozen=True)
+class Section:
+    """A titled part of the document: paragraphs, then an optional table of text cells."""
+
+    title: str
+    paragraphs: tuple = ()
+    header: tuple = ()
+    rows: tuple = ()
+
+
+def _devices(indices) -> str:
+    return ", ".join(str(i) for i in indices) if indices else "none"
+
+
+def _xyz(p) -> str:
+    return f"({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f})"
+
+
+def _battery_text(r: MissionReport) -> str:
+    if r.battery_j is None:
+        return "no battery budget set"
+    worst = max(r.sorties, key=lambda s: s.total_j)
+    verdict = "within" if worst.total_j <= r.battery_j else "OVER"
+    return (f"battery {r.battery_j / J_PER_WH:.2f} Wh per sortie: the most demanding sortie (sortie "
+            f"{worst.number}) uses {worst.total_wh:.2f} Wh, {100 * worst.total_j / r.battery_j:.1f}% ({verdict} "
+            "the budget)")
+
+
+def _battery_share(r: MissionReport, s: SortieSummary) -> str:
+    return "-" if r.battery_j is None else f"{100 * s.total_j / r.battery_j:.1f}"
+
+
+def report_sections(r: MissionReport) -> tuple:
+    """The document as sections, the same for every format."""
+    o, c = r.objectives, r.clearance
+    summary = Section("Summary", (
+        f"Scenario {r.scenario}, coverage mode {r.coverage_mode}.",
+        f"Devices served: {len(r.served)} of {r.n_devices}; not served: {len(r.unserved)}.",
+        f"Mission time: {r.mission_time_s:.2f} s over {len(r.sorties)} "
+        f"sortie{'s' if len(r.sorties) != 1 else ''}.",
+        f"Energy: {r.energy_j / J_PER_WH:.2f} Wh ({r.energy_j / 1e3:.2f} kJ); {_battery_text(r)}.",
+        f"Least clearance: {c.clearance_m:.3f} m (required {r.required_clearance_m:g} m), sortie {c.sortie}, "
+        f"{c.leg}, at {_xyz(c.point_m)} m.",
+        f"Objectives: f1 = {o.f1:g} devices covered, f2 = {o.f2:.2f} s, f3 = {o.f3:.2f} m (closed tour "
+        "length, without the climb and descent at home)."))
+    sorties = Section(
+        "Sorties", ("Each sortie takes off at home, climbs vertically, flies its legs and holds, and descends "
+                    "vertically to home.",),
+        ("sortie", "hover points", "flight (m)", "flight (s)", "hover (s)", "mission (s)", "flight (Wh)",
+         "hover (Wh)", "total (Wh)", "battery (%)", "least clearance (m)"),
+        tuple((str(s.number), " ".join(str(j) for j in s.hover_points), f"{s.flight_length_m:.2f}",
+               f"{s.flight_time_s:.2f}", f"{s.hover_time_s:.2f}", f"{s.mission_time_s:.2f}",
+               f"{s.flight_j / J_PER_WH:.3f}", f"{s.hover_j / J_PER_WH:.3f}", f"{s.total_wh:.3f}",
+               _battery_share(r, s), f"{s.clearance.clearance_m:.3f}") for s in r.sorties))
+    schedule = Section(
+        "Hover schedule", ("Times from the sortie's take-off; the hold is the longer of charging and upload.",),
+        ("sortie", "hover point", "x, y, z (m)", "arrive (s)", "charging (s)", "upload (s)", "hold (s)",
+         "leave (s)", "charging power (W)", "served", "devices"),
+        tuple((str(st.sortie), str(st.hover_point), _xyz(st.position_m), f"{st.arrive_s:.2f}",
+               f"{st.charging_s:.2f}", f"{st.upload_s:.2f}", f"{st.hold_s:.2f}", f"{st.leave_s:.2f}",
+               f"{st.charging_power_w:.3f}", str(len(st.devices)), _devices(st.devices)) for st in r.stops))
+    clearance = Section("Clearance", (
+        f"The least height above the terrain of every flown piece, a proven lower bound (required: "
+        f"{r.required_clearance_m:g} m). The lowest: {c.clearance_m:.3f} m in sortie {c.sortie}, {c.leg} "
+        f"(piece {c.piece} of the sortie's path), at x, y, z = {_xyz(c.point_m)} m.",))
+    devices = Section("Devices not served", (f"{len(r.unserved)} of {r.n_devices}: {_devices(r.unserved)}.",))
+    return summary, sorties, schedule, clearance, devices
+
+
+def _html_table(s: Section) -> str:
+    if not s.header:
+        return ""
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in s.header)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in s.rows)
+    return f"<table>\n<thead><tr>{head}</tr></thead>\n<tbody>{body}</tbody>\n</table>\n"
+
+
+_CSS = ("body{font-family:system-ui,sans-serif;margin:2em auto;max-width:72em;padding:0 1em;color:#111}"
+        "table{border-collapse:collapse;font-size:0.9em;margin:0.5em 0}"
+        "th,td{border:1px solid #bbb;padding:0.2em 0.5em;text-align:right}"
+        "th{background:#eee}img{max-width:100%}figure{margin:1em 0}")
+
+
+def report_html(r: MissionReport, pictures: dict | None = None) -> str:
+    """One HTML page: the sections, then ``pictures`` (``{kind: PNG bytes}``) embedded as base64."""
+    parts = [f"<h1>{html.escape(r.title)}</h1>\n"]
+    for s in report_sections(r):
+        parts.append(f"<h2>{html.escape(s.title)}</h2>\n")
+        parts += [f"<p>{html.escape(p)}</p>\n" for p in s.paragraphs]
+        parts.append(_html_table(s))
+    if pictures:
+        parts.append("<h2>Pictures</h2>\n")
+        for kind, png in pictures.items():
+            data = base64.b64encode(png).decode("ascii")
+            caption = html.escape(REPORT_PICTURES[kind])
+            parts.append(f"<figure><img alt=\"{caption}\" src=\"data:image/png;base64,{data}\">"
+                         f"<figcaption>{caption}</figcaption></figure>\n")
+    return ("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
+            f"<title>{html.escape(r.title)}</title>\n<style>{_CSS}</style>\n</head>\n<body>\n{''.join(parts)}"
+            "</body>\n</html>\n")
+
+
+def _md_cell(text: str) -> str:
+    return text.replace("\\", "\\\\").replace("|", "\\|").replace("\n", " ")
+
+
+def report_markdown(r: MissionReport, pictures: dict | None = None) -> str:
+    """Markdown: the sections, then links to ``pictures`` (``{kind: path relative to the document}``)."""
+    out = [f"# {r.title}", ""]
+    for s in report_sections(r):
+        out += [f"## {s.title}", ""]
+        for p in s.paragraphs:
+            out += [p, ""]
+        if s.header:
+            out.append("| " + " | ".join(_md_cell(h) for h in s.header) + " |")
+            out.append("|" + "|".join("---:" for _ in s.header) + "|")
+            out += ["| " + " | ".join(_md_cell(c) for c in row) + " |" for row in s.rows]
+            out.append("")
+    out += ["## Pictures", ""]
+    if pictures:
+        for kind, link in pictures.items():
+            out += [f"![{REPORT_PICTURES[kind]}]({Path(link).as_posix()})", ""]
+    else:
+        out += ["None written (`wpcn-opt report --figures DIR` writes them as PNG files and links them here).", ""]
+    return "\n".join(out)
+
+
+# ---------------------------------------------------------------------------------------------- the file
+def report_format(path, fmt: str | None = None) -> str:
+    """``fmt`` if given, else the format the suffix of ``path`` names."""
+    if fmt is not None:
+        return check_choice(fmt, "format", tuple(DOCUMENT_FORMATS), owner="write_report", noun="parameter")
+    suffix = Path(str(path)).suffix.lower()
+    for name, suffixes in DOCUMENT_FORMATS.items():
+        if suffix in suffixes:
+            return name
+    known = ", ".join(s for suffixes in DOCUMENT_FORMATS.values() for s in suffixes)
+    raise ValidationError(f"Cannot tell the report format from {format_value(str(path))}: name a file ending in "
+                          f"{known}, or give the format.")
+
+
+def _pictures_png(plan: Plan, dpi: int) -> dict:
+    """``{kind: PNG bytes}`` of ``REPORT_PICTURES``, drawn and saved by ``wpcn_opt.plots``."""
+    from . import plots
+    out = {}
+    with tempfile.TemporaryDirectory(prefix="wpcn-report-") as tmp:
+        for kind in REPORT_PICTURES:
+            out[kind] = plots.save_figure(plots.plot_plan(plan, kind), Path(tmp) / f"{kind}.png", dpi=dpi
+                                          ).read_bytes()
+    return out
+
+
+def write_report(plan: Plan, path, *, fmt: str | None = None, figures_dir=None, battery_j: float | None = None,
+                 dpi: int | None = None, title: str | None = None) -> tuple:
+    """Write the report of ``plan`` to ``path`` (``None``: return the text only) in ``fmt`` (default: by the
+    suffix); a markdown report with ``figures_dir`` gets its pictures written there and linked.  Everything is
+    checked before anything is written.  Returns ``(text, files written)``."""
+    from .plots import DEFAULT_DPI
+    dpi = DEFAULT_DPI if dpi is None else dpi
+    fmt = report_format(path, fmt)
+    if figures_dir is not None and fmt != "md":
+        raise ValidationError("Pictures go to a folder only for a markdown report; an HTML report embeds them.")
+    if path is not None:
+        path = check_output_path(path)
+    targets = {}
+    if figures_dir is not None:
+        folder = Path(figures_dir)
+        if not folder.is_dir():
+            raise ValidationError(f"The pictures folder {format_value(str(folder))} does not exist.")
+        targets = {kind: check_output_path(folder / f"{PICTURE_PREFIX}{kind}.png") for kind in REPORT_PICTURES}
+    report = mission_report(plan, battery_j=battery_j, title=title)
+    if fmt == "html":
+        text = report_html(report, _pictures_png(plan, dpi))
+    else:
+        base = path.parent if path is not None else Path(".")
+        text = report_markdown(report, {k: os.path.relpath(p, base) for k, p in targets.items()})
+    written = []
+    if targets:
+        from . import plots
+        for kind, target in targets.items():
+            written.append(plots.save_figure(plots.plot_plan(plan, kind), target, dpi=dpi))
+    if path is not None:
+        written.append(write_text_atomic(path, text))
+    return text, written
