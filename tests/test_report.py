@@ -164,6 +164,18 @@ def test_the_battery_budget(plan):
         mission_report(plan, battery_j=0.0)
 
 
+def test_a_sortie_of_one_vertex_has_no_flown_piece(plan):
+    (tour,) = plan.sorties
+    stop = dataclasses.replace(tour.stops[0], path_index=0)
+    one = Sortie(home_m=tour.home_m, path_m=tour.path_m[:1], stops=(stop,), speed_mps=tour.speed_mps)
+    r = mission_report(plan, sorties=(one,))
+    assert r.clearance is None and r.sorties[0].flight_length_m == pytest.approx(2 * one.climb_m)
+    text = report_markdown(r)
+    assert "Least clearance: no flown piece." in text and [len(t) for t in _tables(text)] == [3, 3]
+    both = mission_report(plan, sorties=(one, tour))
+    assert both.clearance == both.sorties[1].clearance and both.clearance.sortie == 2
+
+
 class _Page(HTMLParser):
     """Tags in order, checking that every opened element is closed in order."""
 
@@ -171,12 +183,16 @@ class _Page(HTMLParser):
 
     def __init__(self):
         super().__init__()
-        self.stack, self.tags, self.errors = [], [], []
+        self.stack, self.tags, self.errors, self.text = [], [], [], {}
 
     def handle_starttag(self, tag, attrs):
         self.tags.append((tag, dict(attrs)))
         if tag not in self.VOID:
             self.stack.append(tag)
+
+    def handle_data(self, data):
+        if self.stack:
+            self.text[self.stack[-1]] = self.text.get(self.stack[-1], "") + data
 
     def handle_endtag(self, tag):
         if not self.stack or self.stack.pop() != tag:
@@ -203,6 +219,17 @@ def test_the_html_page_is_self_contained(plan_file, tmp_path, capsys):
         head, data = src.split(",", 1)
         assert head == "data:image/png;base64" and base64.b64decode(data, validate=True).startswith(PNG_MAGIC)
     assert text == report_html(mission_report(Plan.load(plan_file)), _pictures(text))
+
+
+def test_html_escapes_what_it_quotes(plan):
+    page = _Page()
+    page.feed(report_html(mission_report(plan, title='<script src="https://x.org/a.js"></script> & "b"')))
+    page.close()
+    tags = {t for t, _ in page.tags}
+    assert page.errors == [] and page.stack == []
+    assert tags == {"html", "head", "meta", "title", "style", "body", "h1", "h2", "p", "table", "thead", "tbody",
+                    "tr", "th", "td"}
+    assert page.text["h1"] == page.text["title"] == '<script src="https://x.org/a.js"></script> & "b"'
 
 
 def _pictures(text):

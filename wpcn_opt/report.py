@@ -88,7 +88,7 @@ class SortieSummary:
     flight_j: float
     hover_j: float
     total_j: float
-    clearance: LeastClearance
+    clearance: LeastClearance | None  #: None for a sortie without a flown piece (one vertex)
 
     @property
     def total_wh(self) -> float:
@@ -119,8 +119,10 @@ class MissionReport:
         return float(sum(s.total_j for s in self.sorties))
 
     @property
-    def clearance(self) -> LeastClearance:
-        return min((s.clearance for s in self.sorties), key=lambda c: c.clearance_m)
+    def clearance(self) -> LeastClearance | None:
+        """The least over the sorties (None when no sortie flies a piece)."""
+        return min((s.clearance for s in self.sorties if s.clearance is not None), key=lambda c: c.clearance_m,
+                   default=None)
 
 
 def mission_report(plan: Plan, *, sorties=None, battery_j: float | None = None, title: str | None = None
@@ -165,10 +167,13 @@ def _schedule(s: Sortie, number: int) -> list:
     return out
 
 
-def _least_clearance(terrain, s: Sortie, number: int) -> LeastClearance:
+def _least_clearance(terrain, s: Sortie, number: int) -> LeastClearance | None:
     """The lowest of the pieces of ``path_m`` by the proven bound ``segment_clearance_m``, located by cutting
     that piece into parts of at most ``CLEARANCE_LOCATION_STEP_M`` and taking the middle of the part whose bound
-    is least.  The vertical climb and descent are left out: they start and end on the ground at home."""
+    is least.  The vertical climb and descent are left out: they start and end on the ground at home.  None
+    for a path of one vertex."""
+    if len(s.path_m) < 2:
+        return None
     a, b = s.path_m[:-1], s.path_m[1:]
     bound = segment_clearance_m(terrain, a, b, CLEARANCE_CHECK_SPACING_M)
     i = int(np.argmin(bound))
@@ -226,17 +231,24 @@ def _battery_share(r: MissionReport, s: SortieSummary) -> str:
     return "-" if r.battery_j is None else f"{100 * s.total_j / r.battery_j:.1f}"
 
 
+def _clearance_text(r: MissionReport) -> str:
+    c = r.clearance
+    if c is None:
+        return "no flown piece"
+    return (f"{c.clearance_m:.3f} m (required {r.required_clearance_m:g} m) in sortie {c.sortie}, {c.leg} (piece "
+            f"{c.piece} of the sortie's path), at x, y, z = {_xyz(c.point_m)} m")
+
+
 def report_sections(r: MissionReport) -> tuple:
     """The document as sections, the same for every format."""
-    o, c = r.objectives, r.clearance
+    o = r.objectives
     summary = Section("Summary", (
         f"Scenario {r.scenario}, coverage mode {r.coverage_mode}.",
         f"Devices served: {len(r.served)} of {r.n_devices}; not served: {len(r.unserved)}.",
         f"Mission time: {r.mission_time_s:.2f} s over {len(r.sorties)} "
         f"sortie{'s' if len(r.sorties) != 1 else ''}.",
         f"Energy: {r.energy_j / J_PER_WH:.2f} Wh ({r.energy_j / 1e3:.2f} kJ); {_battery_text(r)}.",
-        f"Least clearance: {c.clearance_m:.3f} m (required {r.required_clearance_m:g} m), sortie {c.sortie}, "
-        f"{c.leg}, at {_xyz(c.point_m)} m.",
+        f"Least clearance: {_clearance_text(r)}.",
         f"Objectives: f1 = {o.f1:g} devices covered, f2 = {o.f2:.2f} s, f3 = {o.f3:.2f} m (closed tour "
         "length, without the climb and descent at home)."))
     sorties = Section(
@@ -247,7 +259,8 @@ def report_sections(r: MissionReport) -> tuple:
         tuple((str(s.number), " ".join(str(j) for j in s.hover_points), f"{s.flight_length_m:.2f}",
                f"{s.flight_time_s:.2f}", f"{s.hover_time_s:.2f}", f"{s.mission_time_s:.2f}",
                f"{s.flight_j / J_PER_WH:.3f}", f"{s.hover_j / J_PER_WH:.3f}", f"{s.total_wh:.3f}",
-               _battery_share(r, s), f"{s.clearance.clearance_m:.3f}") for s in r.sorties))
+               _battery_share(r, s), "-" if s.clearance is None else f"{s.clearance.clearance_m:.3f}")
+              for s in r.sorties))
     schedule = Section(
         "Hover schedule", ("Times from the sortie's take-off; the hold is the longer of charging and upload.",),
         ("sortie", "hover point", "x, y, z (m)", "arrive (s)", "charging (s)", "upload (s)", "hold (s)",
@@ -256,9 +269,8 @@ def report_sections(r: MissionReport) -> tuple:
                f"{st.charging_s:.2f}", f"{st.upload_s:.2f}", f"{st.hold_s:.2f}", f"{st.leave_s:.2f}",
                f"{st.charging_power_w:.3f}", str(len(st.devices)), _devices(st.devices)) for st in r.stops))
     clearance = Section("Clearance", (
-        f"The least height above the terrain of every flown piece, a proven lower bound (required: "
-        f"{r.required_clearance_m:g} m). The lowest: {c.clearance_m:.3f} m in sortie {c.sortie}, {c.leg} "
-        f"(piece {c.piece} of the sortie's path), at x, y, z = {_xyz(c.point_m)} m.",))
+        "The least height above the terrain of every flown piece between the climb and the descent at home, a "
+        f"proven lower bound: {_clearance_text(r)}.",))
     devices = Section("Devices not served", (f"{len(r.unserved)} of {r.n_devices}: {_devices(r.unserved)}.",))
     return summary, sorties, schedule, clearance, devices
 

@@ -25,6 +25,8 @@ def register(sub) -> None:
                    help="document format (default: from the output's suffix)")
     p.add_argument("--figures", metavar="DIR", default=None,
                    help="markdown only: write the pictures as report-*.png in DIR and link them (default: none)")
+    p.add_argument("--title", metavar="T", default=None,
+                   help="the document's title (default: the scenario's name and 'mission report')")
     p.add_argument("--dpi", type=int, default=DEFAULT_DPI, help="resolution of the pictures (default %(default)s)")
     add_quiet(p, help_text="no 'wrote FILE' lines")
     p.set_defaults(handler=_report, stdout_ok=True, flags={"dpi": "--dpi", "format": "--format"})
@@ -39,7 +41,7 @@ def _report(args) -> int:
                               "or --format md.")
     plan = load_plan(args.plan)
     text, written = write_report(plan, None if to_stdout else args.output, fmt=args.format,
-                                 figures_dir=args.figures, dpi=args.dpi)
+                                 figures_dir=args.figures, dpi=args.dpi, title=args.title)
     if to_stdout:
         sys.stdout.write(text)
     for path in written:
