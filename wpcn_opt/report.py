@@ -235,8 +235,8 @@ def _clearance_text(r: MissionReport) -> str:
     c = r.clearance
     if c is None:
         return "no flown piece"
-    return (f"{c.clearance_m:.3f} m (required {r.required_clearance_m:g} m) in sortie {c.sortie}, {c.leg} (piece "
-            f"{c.piece} of the sortie's path), at x, y, z = {_xyz(c.point_m)} m")
+    return (f"{c.clearance_m:.3f} m (required {r.required_clearance_m:g} m) in sortie {c.sortie}, {c.leg} (piece index "
+            f"{c.piece} of the sortie's path, from 0), at x, y, z = {_xyz(c.point_m)} m")
 
 
 def report_sections(r: MissionReport) -> tuple:
