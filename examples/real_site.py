@@ -4,7 +4,7 @@ Uses the vendored 10 m DEM of Davosdorf, Switzerland (examples/data/davosdorf.ti
 examples/data/LICENSE-davosdorf.txt).  Lays a 1 km square on the valley floor as a GeoJSON polygon in WGS84,
 places 500 devices uniformly on its ground flatter than the default slope threshold, builds the scenario (heights
 above ground: hover 5-20 m, ceiling 120 m), runs the whole pipeline with M = 20, and writes the scenario, the
-plan, a QGroundControl mission (WGS84, absolute altitudes: no origin needed), a coverage map over the hillshade
+plan, a QGroundControl mission (WGS84, AMSL altitudes: no origin needed), a coverage map over the hillshade
 and the altitude profile with the ground.
 
     python examples/real_site.py [--out out/real_site] [--quick]
@@ -51,7 +51,7 @@ def main():
     print(f"hover points {above.min():.2f}..{above.max():.2f} m above ground (band {scenario.hover_altitude_m}); "
           f"symbolic surface gap bound {scenario.terrain.symbolic_gap_m:g} m")
     plan.save(out / "plan.json")
-    export_plan(plan, "qgc", GeoreferencedFrame(scenario), out / "mission.plan")
+    export_plan(plan, "qgc", GeoreferencedFrame(scenario), out / "mission.plan", alt_frame="amsl")
     save_figure(plot_coverage_map(plan), out / "coverage.png")
     save_figure(plot_altitude_profile(plan), out / "profile.png")
     print(f"wrote area.geojson, scenario.json, plan.json, mission.plan, coverage.png and profile.png to {out}")

@@ -143,7 +143,7 @@ def test_a_shell_pipe(d, tmp_path):
     (["bound", "{d}/small.json", "--step", "4", "-o", "{t}/b.json"], ["b.json"]),
     (["route", "{d}/plan.json", "-K", "2", "--pop", "4", "--iterations", "2", "-o", "{t}/r.json"], ["r.json"]),
     (["plot", "{d}/plan.json", "--kind", "coverage", "-o", "{t}/c.svg"], ["c.svg"]),
-    (["export", "{d}/plan.json", "--format", "geojson", "--origin", "-33.9,151.2", "--force", "-o",
+    (["export", "{d}/plan.json", "--format", "geojson", "--origin", "-33.9,151.2,0", "--force", "-o",
       "{t}/m.geojson"], ["m.geojson"]),
 ])
 def test_each_written_file_is_announced_once(d, tmp_path, capsys, argv, written):

@@ -122,7 +122,8 @@ def test_cli_battery_cases(tmp_path, capsys):
     assert main(["place", str(tmp_path / "few.json"), "--method", "kmeans", "-o", str(tmp_path / "q.json")]) == 2
     assert "at least as many devices (3) as hover points" in capsys.readouterr().err
     # a negative latitude in the space form of --origin
-    assert main(["export", str(p), "--format", "geojson", "--origin", "-33.9,151.2", "--force", "-o",
+    assert main(["export", str(p), "--format", "geojson", "--origin", "-33.9,151.2,0", "--force", "-o",
                  str(tmp_path / "m.geojson")]) == 0
     doc = json.loads((tmp_path / "m.geojson").read_text())
-    assert doc["features"][0]["geometry"]["coordinates"][0][1] == pytest.approx(-33.9, abs=0.01)
+    area = next(f for f in doc["features"] if f["properties"]["layer"] == "area")
+    assert area["geometry"]["coordinates"][0][0][1] == pytest.approx(-33.9, abs=0.01)

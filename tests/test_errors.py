@@ -108,7 +108,7 @@ def test_a_missing_dependency_names_the_extra_in_one_line(tmp_path, capsys, monk
     p = tmp_path / "plan.json"
     place(small_scenario(), "kmeans").save(p)
     monkeypatch.setitem(sys.modules, "pyproj", None)  # import pyproj -> ImportError
-    rc = main(["export", str(p), "--format", "geojson", "--origin", "47.3,8.5", "-o", str(tmp_path / "m.json")])
+    rc = main(["export", str(p), "--format", "geojson", "--origin", "47.3,8.5,400", "-o", str(tmp_path / "m.json")])
     err = capsys.readouterr().err
     assert rc == 5
     assert err == 'wpcn-opt: error: Mission export needs pyproj: pip install "wpcn-opt[export]"\n'

@@ -253,15 +253,16 @@ def test_plan_on_a_small_cone_site_is_verified_with_hover_points_in_their_band(t
     assert np.all(above >= sc.hover_altitude_m[0] - 1e-9) and np.all(above <= sc.hover_altitude_m[1] + 1e-9)
     rep = plan.constraint_report()
     assert rep["feasible"] and rep["clearance"]["min_clearance_m"] >= sc.clearance_m
-    # export needs no --origin: WGS84 and absolute altitudes from the georeference
+    # export needs no --origin: WGS84 and AMSL altitudes from the georeference
     wpl = tmp_path / "m.wpl"
-    assert main(["export", str(plan_path), "--format", "wpl", "-o", str(wpl)]) == 0
+    assert main(["export", str(plan_path), "--format", "wpl", "--alt-frame", "amsl", "-o", str(wpl)]) == 0
     lines = wpl.read_text().splitlines()
-    home = lines[1].split("\t")
-    assert float(home[8]) == pytest.approx(lat0, abs=1e-7) and float(home[9]) == pytest.approx(lon0, abs=1e-7)
-    assert float(home[10]) == pytest.approx(float(sc.terrain.height(0.0, 0.0)), abs=1e-3)   # the ground at home
-    assert float(home[10]) == pytest.approx(900.0, abs=3.0)          # near the cone's apex (a cell corner)
-    first = lines[2].split("\t")
+    home = lines[1].split("\t")      # the sortie's home: the ground below hover point 1
+    frame = LocalFrame.from_georeference(sc.georeference)
+    hlat, hlon = (float(v) for v in frame.to_wgs84(q[0, 0], q[0, 1]))
+    assert float(home[8]) == pytest.approx(hlat, abs=1e-7) and float(home[9]) == pytest.approx(hlon, abs=1e-7)
+    assert float(home[10]) == pytest.approx(float(sc.terrain.height(q[:1, 0], q[:1, 1])[0]), abs=1e-3)
+    first = lines[4].split("\t")      # after the take-off and the speed change
     assert first[2] == "0" and float(first[10]) == pytest.approx(q[0, 2], abs=1e-3)   # absolute, frame 0
 
 

@@ -1,54 +1,95 @@
-"""Mission export: QGroundControl ``.plan``, MAVLink ``QGC WPL 110`` and GeoJSON.
+"""Mission export: QGroundControl ``.plan``, MAVLink ``QGC WPL 110``, GeoJSON and KML (docs/formats.md).
 
-The plan's local frame is east/north/up metres with the origin at a geodetic point ``(lat, lon, alt)``; local
-(x, y, z) are converted to latitude/longitude with pyproj through the exact topocentric (ENU) -> geocentric ->
-geodetic pipeline on WGS84.  Altitudes are written relative to home (the origin), MAV_FRAME_GLOBAL_RELATIVE_ALT
-(frame 3), which is what the plan's z means: height above the devices' ground level at the origin.
+Every file is written from ``plan.sorties`` (``core._mission.Sortie``): each sortie climbs vertically from its
+home, flies its path, holds at its hover stops and descends vertically to its home.  A mission file (QGC, WPL)
+holds one sortie: ``NAV_TAKEOFF`` above home to the first vertex's height, ``DO_CHANGE_SPEED`` to the sortie's
+planned speed, one ``NAV_WAYPOINT`` per vertex (a hover stop holds for its time in param1, rounded up to
+``HOLD_STEP_S``) and ``NAV_LAND`` at home.  One sortie is written to the output path itself; several to
+``NAME-1.EXT``, ``NAME-2.EXT``, ... beside it (``sortie_paths``).  GeoJSON and KML hold every sortie in one file.
+Every text is built before any file is written, and each file is written under a temporary name and renamed.
 
-Only a plan that passes verification (``wpcn_opt.refine.verify`` at the scenario's clearance: every flown
-piece, hover points included, above the terrain by the margin) and whose hover placement satisfies C1-C4 is
-exported; any other is refused (``UnverifiedPlan``, a ``NoSafePlanError``, exit 3) unless ``force=True``,
-which exports it with ``"verified": false`` and the reason in the QGC and GeoJSON files' ``wpcn_opt`` metadata.
+Where the local frame lies on Earth (``mission_frame``):
 
-A scenario that carries a ``georeference`` (a real site, docs/sites.md) needs no origin: its local frame is
-its DEM's projected CRS shifted by the georeference's origin, pyproj converts (x, y) to WGS84 through that CRS,
-and altitudes are written absolute (z, the height in the DEM's vertical datum; MAV_FRAME_GLOBAL, frame 0, and
-QGroundControl's AltitudeMode 2), home being the ground at the origin.
+- a paper scenario has none: ``--origin LAT,LON,ALT`` puts the local origin (x = y = 0 and z = 0, the terrain
+  model's zero level) at LAT, LON and ALT metres above mean sea level; (x, y, z) are east/north/up metres of
+  the WGS84 tangent plane there (pyproj's topocentric -> geocentric -> geodetic pipeline), so a point's AMSL
+  altitude is ALT + z (``GeoOrigin``);
+- a real site carries its ``georeference``: (x, y) through the DEM's projected CRS, z the height in the DEM's
+  vertical datum, which is its AMSL altitude (``GeoreferencedFrame``).
 
-The mission flies hover point 1, the waypoints of segment 1, hover point 2, ..., hover point M, the waypoints of
-segment M, and back to hover point 1.  Hover points hold for their hover time Th_j (param1 of NAV_WAYPOINT,
-rounded up to 0.1 s); waypoints do not hold.
+Altitudes of mission items (``ALT_FRAMES``): ``relative`` - above home's ground, MAV_FRAME_GLOBAL_RELATIVE_ALT
+(3); ``amsl`` - above mean sea level, MAV_FRAME_GLOBAL (0); ``terrain`` - above the ground below the UAV,
+MAV_FRAME_GLOBAL_TERRAIN_ALT (10), only for a scenario whose terrain is a real DEM (``RasterTerrain``).
+GeoJSON writes ellipsoidal heights (RFC 7946): AMSL plus the geoid separation of ``GEOID_GRID`` when PROJ has
+the grid, else AMSL heights with the datum said in the file.  KML writes AMSL altitudes (altitudeMode absolute).
+
+Only a plan that passes ``export_check`` (verification at the scenario's clearance, and C1-C4) is exported;
+any other raises ``UnverifiedPlan`` (exit 3) unless ``force``, which writes a warning into the file's metadata.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from .core._errors import NoSafePlanError, ValidationError, format_value
-from .core._evaluate import tour_nodes
 from .core._jsonio import dumps, write_text_atomic
 from .core._optional import OptionalModule
+from .core._physics import ground_coverage_radius_m
 from .core._plan import Plan
+from .core._raster import RasterTerrain
 from .core._validation import check_choice, check_real
 
-__all__ = ["EXPORT_FORMATS", "GeoOrigin", "GeoreferencedFrame", "parse_origin", "mission_frame", "mission_items",
-           "to_qgc_plan", "to_wpl", "to_geojson", "export_plan", "export_check", "UnverifiedPlan"]
+__all__ = ["EXPORT_FORMATS", "ALT_FRAMES", "FIRMWARES", "GEOID_GRID", "GeoOrigin", "GeoreferencedFrame",
+           "MissionItem", "parse_origin", "mission_frame", "check_alt_frame", "sortie_items", "sortie_paths",
+           "frame_altitude_m", "geoid_separation_m", "to_qgc_plan", "to_wpl", "to_geojson", "to_kml",
+           "mission_texts", "export_plan", "export_check", "UnverifiedPlan"]
 
-EXPORT_FORMATS = ("qgc", "wpl", "geojson")
+EXPORT_FORMATS = ("qgc", "wpl", "geojson", "kml")
+#: the mission formats, one file per sortie
+MISSION_FORMATS = ("qgc", "wpl")
+ALT_FRAMES = ("relative", "amsl", "terrain")
+
+# MAVLink (common.xml): commands and frames
 MAV_CMD_NAV_WAYPOINT = 16
+MAV_CMD_NAV_LAND = 21
+MAV_CMD_NAV_TAKEOFF = 22
+MAV_CMD_DO_CHANGE_SPEED = 178
 MAV_FRAME_GLOBAL = 0
+MAV_FRAME_MISSION = 2
 MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
-#: QGroundControl's altitude modes of a plan item: relative to home, absolute (AMSL)
-QGC_ALTITUDE_RELATIVE = 1
-QGC_ALTITUDE_ABSOLUTE = 2
-#: QGC vehicle type: MAV_TYPE_QUADROTOR; firmware: MAV_AUTOPILOT_GENERIC (QGC accepts both stacks)
+MAV_FRAME_GLOBAL_TERRAIN_ALT = 10
+#: DO_CHANGE_SPEED param1: speed type 1, ground speed
+SPEED_TYPE_GROUND = 1
+#: MAV_FRAME of the items of each altitude frame
+ALT_FRAME_MAV = {"relative": MAV_FRAME_GLOBAL_RELATIVE_ALT, "amsl": MAV_FRAME_GLOBAL,
+                 "terrain": MAV_FRAME_GLOBAL_TERRAIN_ALT}
+#: QGroundControl's AltitudeFrame of an item (QGroundControlQmlGlobal: 1 relative, 2 absolute, 4 terrain; 3,
+#: "calculated above terrain", is QGC's own AMSL conversion written in frame 0, not frame 10)
+QGC_ALTITUDE_MODE = {"relative": 1, "amsl": 2, "terrain": 4}
+#: QGC ``firmwareType``: MAV_AUTOPILOT_PX4 12, MAV_AUTOPILOT_ARDUPILOTMEGA 3, MAV_AUTOPILOT_GENERIC 0
+FIRMWARES = {"px4": 12, "ardupilot": 3, "generic": 0}
+#: QGC ``vehicleType``: MAV_TYPE_QUADROTOR, the rotary-wing UAV that hovers (docs/formats.md)
 QGC_VEHICLE_TYPE = 2
-QGC_FIRMWARE_TYPE = 0
+#: hold times are written rounded up to this step (s), so the UAV holds at least the planned time
+HOLD_STEP_S = 0.1
+#: the geofence polygon is the area's box (and every home) widened by this much: twice the few metres of a
+#: consumer GNSS receiver's horizontal error, so a hover point on the area's edge does not breach the fence
+GEOFENCE_MARGIN_M = 5.0
+#: PROJ's name of the EGM96 15' geoid grid (PROJ-data, us_nga); used when PROJ finds it
+GEOID_GRID = "us_nga_egm96_15.tif"
+#: decimal places of GeoJSON and KML coordinates (1e-7 degree: about 1 cm) and heights (1 mm)
+DEGREE_DECIMALS = 7
+HEIGHT_DECIMALS = 3
+#: vertices of a coverage disc's polygon in GeoJSON and KML
+COVERAGE_DISC_VERTICES = 64
 
 #: the geodetic conversion; without the [export] extra, using it raises MissingDependency naming the extra
 pyproj = OptionalModule("pyproj", extra="export", purpose="Mission export")
+fastkml = OptionalModule("fastkml", extra="export", purpose="KML export")
 
 
 class UnverifiedPlan(NoSafePlanError):
@@ -71,26 +112,31 @@ def export_check(plan: Plan) -> dict:
             "min_clearance_m": float(v.min_clearance_m)}
 
 
+# --------------------------------------------------------------------------------------------- frames
 class GeoOrigin:
-    """A geodetic origin (latitude and longitude in degrees, WGS84 ellipsoidal altitude in m); altitudes are
-    written relative to it."""
+    """``--origin``: the local origin (x = y = 0, z = 0) at latitude and longitude (degrees, WGS84) and
+    ``alt_m`` metres above mean sea level; (x, y, z) are east/north/up metres of the tangent plane there."""
 
-    mav_frame = MAV_FRAME_GLOBAL_RELATIVE_ALT
-    qgc_altitude_mode = QGC_ALTITUDE_RELATIVE
-
-    def __init__(self, lat_deg: float, lon_deg: float, alt_m: float = 0.0):
+    def __init__(self, lat_deg: float, lon_deg: float, alt_m: float):
         self.lat_deg = check_real(lat_deg, "lat", owner="origin", lo=-90.0, hi=90.0)
         self.lon_deg = check_real(lon_deg, "lon", owner="origin", lo=-180.0, hi=180.0)
         self.alt_m = check_real(alt_m, "alt", owner="origin", lo=-500.0, hi=9000.0)
+        self.vertical_datum = f"mean sea level; the local z = 0 lies at {self.alt_m:g} m (--origin ALT)"
 
-    def to_geodetic(self, enu_m: np.ndarray) -> np.ndarray:
-        """(n, 3) local east/north/up metres -> (n, 3) latitude deg, longitude deg, altitude above home m."""
+    def to_lat_lon(self, xyz_m) -> tuple[np.ndarray, np.ndarray]:
+        """(n, 3) local east/north/up metres -> latitudes, longitudes (degrees)."""
+        # the tangent plane's height is ALT (AMSL): the geoid separation (< 110 m) shifts a horizontal position
+        # by less than 1e-5 of its distance from the origin
         t = pyproj.Transformer.from_pipeline(
             "+proj=pipeline +step +inv +proj=topocentric +ellps=WGS84 "
             f"+lat_0={self.lat_deg!r} +lon_0={self.lon_deg!r} +h_0={self.alt_m!r} +step +inv +proj=cart +ellps=WGS84")
-        e = np.asarray(enu_m, dtype=float).reshape(-1, 3)
+        e = np.asarray(xyz_m, dtype=float).reshape(-1, 3)
         lon, lat, _ = t.transform(e[:, 0], e[:, 1], e[:, 2])
-        return np.column_stack([lat, lon, e[:, 2]])
+        return np.asarray(lat, float), np.asarray(lon, float)
+
+    def amsl_m(self, z_m) -> np.ndarray:
+        """AMSL altitude of local height z: ALT + z."""
+        return self.alt_m + np.asarray(z_m, dtype=float)
 
     def __repr__(self):
         return f"GeoOrigin({self.lat_deg}, {self.lon_deg}, {self.alt_m})"
@@ -98,137 +144,443 @@ class GeoOrigin:
 
 class GeoreferencedFrame:
     """The local frame of a georeferenced scenario (``Scenario.georeference``): (x, y) through the DEM's CRS to
-    WGS84, z written as is (absolute, the DEM's vertical datum); home is the ground at the frame's origin."""
-
-    mav_frame = MAV_FRAME_GLOBAL
-    qgc_altitude_mode = QGC_ALTITUDE_ABSOLUTE
+    WGS84; z is the height in the DEM's vertical datum, its AMSL altitude."""
 
     def __init__(self, scenario):
         from .core._georef import LocalFrame
 
         if scenario.georeference is None:
-            raise ValidationError(f"The scenario {scenario.name!r} has no georeference; give --origin LAT,LON[,ALT].")
+            raise ValidationError(f"The scenario {scenario.name!r} has no georeference; give --origin LAT,LON,ALT.")
         self.frame = LocalFrame.from_georeference(scenario.georeference)
-        lat, lon = self.frame.to_wgs84(0.0, 0.0)
-        self.lat_deg, self.lon_deg = float(lat), float(lon)
-        self.alt_m = float(scenario.terrain.height(0.0, 0.0))
+        self.vertical_datum = scenario.georeference["vertical_datum"] or "the DEM's vertical datum"
 
-    def to_geodetic(self, xyz_m: np.ndarray) -> np.ndarray:
-        """(n, 3) local x, y, z metres -> (n, 3) latitude deg, longitude deg, absolute altitude m."""
+    def to_lat_lon(self, xyz_m) -> tuple[np.ndarray, np.ndarray]:
         p = np.asarray(xyz_m, dtype=float).reshape(-1, 3)
-        lat, lon = self.frame.to_wgs84(p[:, 0], p[:, 1])
-        return np.column_stack([lat, lon, p[:, 2]])
+        return self.frame.to_wgs84(p[:, 0], p[:, 1])
+
+    def amsl_m(self, z_m) -> np.ndarray:
+        return np.asarray(z_m, dtype=float) + 0.0
 
     def __repr__(self):
-        return f"GeoreferencedFrame({self.lat_deg}, {self.lon_deg}, {self.alt_m})"
+        return f"GeoreferencedFrame({self.frame.crs_text()[:40]!r}, {self.frame.origin_en})"
 
 
 def mission_frame(plan: Plan, origin_text: str | None = None):
-    """The frame export writes ``plan`` in: ``--origin`` when given, else the scenario's georeference."""
-    if origin_text is not None:
-        return parse_origin(origin_text)
-    return GeoreferencedFrame(plan.scenario)
+    """Where ``plan``'s local frame lies: ``--origin`` for a scenario without a georeference, else the
+    scenario's georeference (a site carries its own; an origin for it is refused)."""
+    if plan.scenario.georeference is not None:
+        if origin_text is not None:
+            raise ValidationError(f"The scenario {plan.scenario.name!r} carries its own georeference; drop --origin.")
+        return GeoreferencedFrame(plan.scenario)
+    if origin_text is None:
+        raise ValidationError(f"The scenario {plan.scenario.name!r} has no georeference; give --origin LAT,LON,ALT "
+                              "(ALT: metres above mean sea level of the local z = 0).")
+    return parse_origin(origin_text)
 
 
 def parse_origin(text: str) -> GeoOrigin:
-    """``"LAT,LON[,ALT]"`` -> GeoOrigin, with a clear error naming the part that is wrong."""
+    """``"LAT,LON,ALT"`` (degrees, degrees, metres AMSL) -> GeoOrigin, with an error naming the wrong part."""
     parts = [p.strip() for p in str(text).split(",")]
-    if len(parts) not in (2, 3):
-        raise ValidationError(f"The origin must be LAT,LON or LAT,LON,ALT in degrees and metres. Got "
-                              f"{format_value(text)}.")
+    if len(parts) != 3:
+        raise ValidationError("The origin must be LAT,LON,ALT: degrees, degrees and the metres above mean sea level "
+                              f"of the local z = 0. Got {format_value(text)}.")
     try:
         values = [float(p) for p in parts]
     except ValueError:
-        raise ValidationError(f"The origin must be numbers LAT,LON[,ALT]. Got {format_value(text)}.") from None
+        raise ValidationError(f"The origin must be numbers LAT,LON,ALT. Got {format_value(text)}.") from None
     return GeoOrigin(*values)
 
 
-def mission_items(plan: Plan, origin: GeoOrigin) -> list[dict]:
-    """The mission as a list of items ``{"lat", "lon", "alt", "hold_s", "kind", "index"}`` in flight order,
-    closing back at the first hover point."""
-    nodes = tour_nodes(plan.hover_points, plan.waypoints)
-    nodes = np.vstack([nodes, nodes[:1]])
-    geo = origin.to_geodetic(nodes)
-    k = plan.n_waypoints + 1
-    th = plan.evaluation.hover_time_s[0]
-    items = []
-    for i, (lat, lon, alt) in enumerate(geo):
-        is_hover = i % k == 0
-        j = (i // k) % plan.scenario.n_hover_points
-        last = i == len(geo) - 1
-        hold = math.ceil(float(th[j]) * 10) / 10 if is_hover and not last else 0.0
-        items.append({"lat": float(lat), "lon": float(lon), "alt": float(alt), "hold_s": hold,
-                      "kind": "hover" if is_hover else "waypoint", "index": int(j)})
-    return items
+def check_alt_frame(alt_frame: str, scenario) -> str:
+    """``alt_frame`` if it is one of ``ALT_FRAMES`` and, for ``terrain``, the scenario's terrain is a real DEM."""
+    check_choice(alt_frame, "alt_frame", ALT_FRAMES)
+    if alt_frame == "terrain" and not isinstance(scenario.terrain, RasterTerrain):
+        raise ValidationError(f"--alt-frame terrain needs a scenario on a real DEM; {scenario.name!r} has a synthetic "
+                              "terrain (use relative or amsl).")
+    return alt_frame
 
 
-def to_qgc_plan(plan: Plan, origin: GeoOrigin) -> dict:
-    """A QGroundControl plan file (``fileType: Plan``, mission version 2) of NAV_WAYPOINT simple items."""
+def frame_altitude_m(xyz_m, home_m, frame, alt_frame: str, terrain) -> np.ndarray:
+    """(n,) altitudes of local points in ``alt_frame``: above home's ground (relative), AMSL, or above the
+    terrain below each point (terrain)."""
+    p = np.asarray(xyz_m, dtype=float).reshape(-1, 3)
+    if alt_frame == "relative":
+        return p[:, 2] - float(home_m[2])
+    if alt_frame == "amsl":
+        return frame.amsl_m(p[:, 2])
+    return p[:, 2] - terrain.height(p[:, 0], p[:, 1])
+
+
+def altitude_datum(alt_frame: str, frame, home_amsl_m: float | None = None) -> str:
+    """Words on what the altitudes of ``alt_frame`` are measured from (written into each file)."""
+    if alt_frame == "relative":
+        home = f" ({home_amsl_m:.2f} m AMSL)" if home_amsl_m is not None else ""
+        return f"metres above home, the ground at the take-off point{home}; AMSL datum: {frame.vertical_datum}"
+    if alt_frame == "amsl":
+        return f"metres above mean sea level: {frame.vertical_datum}"
+    return "metres above the ground below the UAV (planned over the scenario's DEM; flown over the autopilot's " \
+           "terrain data)"
+
+
+# ---------------------------------------------------------------------------------------------- items
+@dataclass(frozen=True)
+class MissionItem:
+    """One MAVLink mission item: ``params`` are param1-param7 (NaN: unset), param5-7 latitude, longitude and
+    altitude for a NAV command; ``kind`` is takeoff, speed, waypoint, hover or land."""
+
+    command: int
+    frame: int
+    params: tuple
+    kind: str
+
+
+def hold_param_s(hold_s: float) -> float:
+    """A hold time rounded up to ``HOLD_STEP_S`` (at least the planned time)."""
+    steps = math.ceil(float(hold_s) / HOLD_STEP_S - 1e-9)
+    return round(max(steps, 0) * HOLD_STEP_S, 6)
+
+
+def sortie_items(sortie, frame, alt_frame: str, terrain) -> list[MissionItem]:
+    """The items of one sortie: NAV_TAKEOFF above home to the first vertex's height, DO_CHANGE_SPEED to the
+    sortie's speed, NAV_WAYPOINT per vertex (param1: the hold at a hover stop), NAV_LAND at home."""
+    home = np.asarray(sortie.home_m, dtype=float)
+    path = np.asarray(sortie.path_m, dtype=float)
+    mav = ALT_FRAME_MAV[alt_frame]
+    above_home = np.array([home[0], home[1], path[0, 2]])
+    pts = np.vstack([above_home, path, home])
+    lat, lon = frame.to_lat_lon(pts)
+    alt = frame_altitude_m(pts, home, frame, alt_frame, terrain)
+    hold = {}
+    for stop in sortie.stops:
+        hold[stop.path_index] = hold.get(stop.path_index, 0.0) + stop.hold_s
+    nan = float("nan")
+    items = [MissionItem(MAV_CMD_NAV_TAKEOFF, mav, (0.0, 0.0, 0.0, nan, lat[0], lon[0], alt[0]), "takeoff"),
+             MissionItem(MAV_CMD_DO_CHANGE_SPEED, MAV_FRAME_MISSION,
+                         (float(SPEED_TYPE_GROUND), float(sortie.speed_mps), -1.0, 0.0, 0.0, 0.0, 0.0), "speed")]
+    for i in range(len(path)):
+        h = hold_param_s(hold[i]) if i in hold else 0.0
+        items.append(MissionItem(MAV_CMD_NAV_WAYPOINT, mav, (h, 0.0, 0.0, nan, lat[i + 1], lon[i + 1], alt[i + 1]),
+                                 "hover" if i in hold else "waypoint"))
+    items.append(MissionItem(MAV_CMD_NAV_LAND, mav, (0.0, 0.0, 0.0, nan, lat[-1], lon[-1], alt[-1]), "land"))
+    return [MissionItem(it.command, it.frame, tuple(float(v) for v in it.params), it.kind) for it in items]
+
+
+def _home(sortie, frame) -> tuple[float, float, float]:
+    """Home's latitude, longitude and AMSL altitude."""
+    lat, lon = frame.to_lat_lon(np.asarray(sortie.home_m, float)[None, :])
+    return float(lat[0]), float(lon[0]), float(frame.amsl_m(sortie.home_m[2]))
+
+
+def _fence_xy(plan: Plan, sorties) -> np.ndarray:
+    """(4, 2) corners (counter-clockwise) of the area's box and every home, widened by GEOFENCE_MARGIN_M."""
+    sc = plan.scenario
+    homes = np.array([s.home_m[:2] for s in sorties], dtype=float)
+    x0, x1 = min(sc.area_x_m[0], homes[:, 0].min()), max(sc.area_x_m[1], homes[:, 0].max())
+    y0, y1 = min(sc.area_y_m[0], homes[:, 1].min()), max(sc.area_y_m[1], homes[:, 1].max())
+    m = GEOFENCE_MARGIN_M
+    return np.array([[x0 - m, y0 - m], [x1 + m, y0 - m], [x1 + m, y1 + m], [x0 - m, y1 + m]])
+
+
+def _lat_lon_xy(frame, xy) -> tuple[np.ndarray, np.ndarray]:
+    xy = np.asarray(xy, dtype=float)
+    return frame.to_lat_lon(np.column_stack([xy, np.zeros(len(xy))]))
+
+
+def _json_number(v: float):
+    """NaN -> None (JSON null, QGC's 'unset')."""
+    return None if math.isnan(v) else v
+
+
+# --------------------------------------------------------------------------------------- QGC and WPL
+def to_qgc_plan(plan: Plan, sortie, frame, *, alt_frame: str = "relative", firmware: str = "generic",
+                sorties=None) -> dict:
+    """A QGroundControl plan file (``fileType`` Plan, mission version 2) of one sortie, with a geofence inclusion
+    polygon around the area (``sorties``: all the mission's sorties, for the fence; default ``plan.sorties``)."""
+    check_choice(firmware, "firmware", tuple(FIRMWARES))
     items = []
-    for n, it in enumerate(mission_items(plan, origin), start=1):
-        items.append({
-            "AMSLAltAboveTerrain": None, "Altitude": it["alt"], "AltitudeMode": origin.qgc_altitude_mode,
-            "autoContinue": True, "command": MAV_CMD_NAV_WAYPOINT, "doJumpId": n, "frame": origin.mav_frame,
-            "params": [it["hold_s"], 0, 0, None, it["lat"], it["lon"], it["alt"]], "type": "SimpleItem",
-        })
-    speed = float(plan.scenario.uav.speed_mps)
+    for n, it in enumerate(sortie_items(sortie, frame, alt_frame, plan.scenario.terrain), start=1):
+        item = {"type": "SimpleItem", "command": it.command, "frame": it.frame, "autoContinue": True, "doJumpId": n,
+                "params": [_json_number(v) for v in it.params]}
+        if it.command != MAV_CMD_DO_CHANGE_SPEED:        # the items that carry an altitude
+            item.update({"AltitudeMode": QGC_ALTITUDE_MODE[alt_frame], "Altitude": it.params[6],
+                         "AMSLAltAboveTerrain": None})
+        items.append(item)
+    lat_f, lon_f = _lat_lon_xy(frame, _fence_xy(plan, sorties or plan.sorties))
+    speed = float(sortie.speed_mps)
     return {
         "fileType": "Plan", "version": 1, "groundStation": "QGroundControl",
-        "mission": {"version": 2, "firmwareType": QGC_FIRMWARE_TYPE, "vehicleType": QGC_VEHICLE_TYPE,
-                    "cruiseSpeed": speed, "hoverSpeed": speed, "items": items,
-                    "plannedHomePosition": [origin.lat_deg, origin.lon_deg, origin.alt_m]},
-        "geoFence": {"circles": [], "polygons": [], "version": 2},
+        "mission": {"version": 2, "firmwareType": FIRMWARES[firmware], "vehicleType": QGC_VEHICLE_TYPE,
+                    "cruiseSpeed": speed, "hoverSpeed": speed, "globalPlanAltitudeMode": QGC_ALTITUDE_MODE[alt_frame],
+                    "items": items, "plannedHomePosition": list(_home(sortie, frame))},
+        "geoFence": {"circles": [], "version": 2,
+                     "polygons": [{"inclusion": True, "version": 1,
+                                   "polygon": [[float(a), float(b)] for a, b in zip(lat_f, lon_f)]}]},
         "rallyPoints": {"points": [], "version": 2},
     }
 
 
-def to_wpl(plan: Plan, origin: GeoOrigin) -> str:
-    """A MAVLink ``QGC WPL 110`` waypoint file: line 0 is home (absolute altitude), then the mission."""
-    rows = ["QGC WPL 110",
-            "\t".join(["0", "1", str(MAV_FRAME_GLOBAL), str(MAV_CMD_NAV_WAYPOINT), "0", "0", "0", "0",
-                       f"{origin.lat_deg:.8f}", f"{origin.lon_deg:.8f}", f"{origin.alt_m:.3f}", "1"])]
-    for n, it in enumerate(mission_items(plan, origin), start=1):
-        rows.append("\t".join([str(n), "0", str(origin.mav_frame), str(MAV_CMD_NAV_WAYPOINT),
-                               f"{it['hold_s']:.1f}", "0", "0", "0", f"{it['lat']:.8f}", f"{it['lon']:.8f}",
-                               f"{it['alt']:.3f}", "1"]))
+def _wpl_number(v: float, fmt: str) -> str:
+    return "nan" if math.isnan(v) else format(v, fmt)
+
+
+def to_wpl(plan: Plan, sortie, frame, *, alt_frame: str = "relative") -> str:
+    """A MAVLink ``QGC WPL 110`` waypoint file of one sortie: line 0 is home (AMSL), then the items."""
+    lat, lon, alt = _home(sortie, frame)
+    rows = ["QGC WPL 110", "\t".join(["0", "1", str(MAV_FRAME_GLOBAL), str(MAV_CMD_NAV_WAYPOINT), "0", "0", "0", "0",
+                                      f"{lat:.8f}", f"{lon:.8f}", f"{alt:.3f}", "1"])]
+    for n, it in enumerate(sortie_items(sortie, frame, alt_frame, plan.scenario.terrain), start=1):
+        p = it.params
+        nav = it.command != MAV_CMD_DO_CHANGE_SPEED
+        rows.append("\t".join([str(n), "0", str(it.frame), str(it.command)]
+                              + [_wpl_number(v, "g") for v in p[:4]]
+                              + ([f"{p[4]:.8f}", f"{p[5]:.8f}", f"{p[6]:.3f}"] if nav else ["0", "0", "0"])
+                              + ["1"]))
     return "\n".join(rows) + "\n"
 
 
-def to_geojson(plan: Plan, origin: GeoOrigin) -> dict:
-    """GeoJSON FeatureCollection: the route as a LineString (lon, lat, alt) and each hover point as a Point
-    with its hover time, powers and covered count."""
-    items = mission_items(plan, origin)
-    ev = plan.evaluation
-    features = [{"type": "Feature", "geometry": {"type": "LineString",
-                                                 "coordinates": [[i["lon"], i["lat"], i["alt"]] for i in items]},
-                 "properties": {"kind": "route", "length_m": plan.objectives.f3}}]
-    geo = origin.to_geodetic(plan.hover_points)
-    for j, (lat, lon, alt) in enumerate(geo):
-        features.append({"type": "Feature", "geometry": {"type": "Point", "coordinates": [lon, lat, alt]},
-                         "properties": {"kind": "hover", "order": j + 1,
-                                        "hover_time_s": float(ev.hover_time_s[0, j]),
-                                        "charging_time_s": float(ev.charging_time_s[0, j]),
-                                        "data_time_s": float(ev.data_time_s[0, j]),
-                                        "charging_power_w": float(plan.charging_power_w[j]),
-                                        "covered": int(ev.served_count[0, j])}})
-    return {"type": "FeatureCollection", "features": features}
+# ---------------------------------------------------------------------------------------- GeoJSON, KML
+def geoid_separation_m(lat_deg, lon_deg, grid: str = GEOID_GRID):
+    """(n,) geoid heights N above the WGS84 ellipsoid from the vertical grid ``grid`` (a PROJ grid name or a
+    file), or None when PROJ cannot open it (no network; docs/formats.md)."""
+    try:
+        t = pyproj.Transformer.from_pipeline(
+            "+proj=pipeline +step +proj=axisswap +order=2,1 +step +proj=unitconvert +xy_in=deg +xy_out=rad "
+            f"+step +proj=vgridshift +grids={grid} +multiplier=1 "
+            "+step +proj=unitconvert +xy_in=rad +xy_out=deg +step +proj=axisswap +order=2,1")
+    except pyproj.exceptions.ProjError:
+        return None
+    lat = np.atleast_1d(np.asarray(lat_deg, dtype=float))
+    _, _, n = t.transform(lat, np.atleast_1d(np.asarray(lon_deg, dtype=float)), np.zeros(lat.shape))
+    n = np.asarray(n, dtype=float)
+    if not np.all(np.isfinite(n)):
+        raise ValidationError(f"The geoid grid {grid!r} does not cover the mission's area.")
+    return n
 
 
-def export_plan(plan: Plan, fmt: str, origin: GeoOrigin, path, *, force: bool = False) -> dict:
-    """Write ``plan`` as ``fmt`` (qgc, wpl, geojson) to ``path`` atomically, after ``export_check``: a plan that
-    is not verified raises ``UnverifiedPlan`` (nothing written) unless ``force``.  Returns the check."""
+def _disc_xy(centre_xy, radius_m) -> np.ndarray:
+    t = np.linspace(0.0, 2 * np.pi, COVERAGE_DISC_VERTICES + 1)
+    return np.column_stack([centre_xy[0] + radius_m * np.cos(t), centre_xy[1] + radius_m * np.sin(t)])
+
+
+def _coverage_radius_m(plan: Plan, q) -> float:
+    """Ground radius of hover point q's coverage disc (the one the coverage map draws)."""
+    sc = plan.scenario
+    above = float(q[2] - sc.reference_height_m(q[0], q[1]))
+    return float(ground_coverage_radius_m(above, sc.coverage_radius_m))
+
+
+class _Layers:
+    """What GeoJSON and KML both draw, in WGS84: per sortie its home and flown line (AMSL), its hover stops,
+    their coverage discs; the devices and the area."""
+
+    def __init__(self, plan: Plan, frame, sorties):
+        self.plan, self.frame, self.sorties = plan, frame, tuple(sorties)
+        self.hover_of_device = {}
+        for k, s in enumerate(self.sorties, start=1):
+            for stop in s.stops:
+                for d in stop.devices:
+                    self.hover_of_device[int(d)] = (k, stop.hover_index)
+
+    def geo(self, xyz) -> np.ndarray:
+        """(n, 3) longitude, latitude, AMSL altitude."""
+        p = np.asarray(xyz, dtype=float).reshape(-1, 3)
+        lat, lon = self.frame.to_lat_lon(p)
+        return np.column_stack([lon, lat, self.frame.amsl_m(p[:, 2])])
+
+    def rounded(self, geo) -> list[tuple]:
+        """(lon, lat[, h]) rows to DEGREE_DECIMALS and HEIGHT_DECIMALS."""
+        digits = (DEGREE_DECIMALS, DEGREE_DECIMALS, HEIGHT_DECIMALS)
+        return [tuple(round(float(v), d) for v, d in zip(row, digits)) for row in np.asarray(geo, dtype=float)]
+
+    def flown(self, s) -> np.ndarray:
+        """Home, the climb, the path, the descent, home."""
+        return np.vstack([s.home_m, s.path_m, s.home_m])
+
+    def devices(self) -> np.ndarray:
+        sc = self.plan.scenario
+        return np.column_stack([sc.devices_m, sc.devices_z_m])
+
+    def area_xy(self) -> np.ndarray:
+        sc = self.plan.scenario
+        (x0, x1), (y0, y1) = sc.area_x_m, sc.area_y_m
+        return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]])   # counter-clockwise, closed
+
+    def lon_lat_xy(self, xy) -> np.ndarray:
+        lat, lon = _lat_lon_xy(self.frame, xy)
+        return np.column_stack([lon, lat])
+
+
+def _export_meta(check: dict | None, plan: Plan) -> dict:
+    if check is None:
+        return {"generator": "wpcn-opt"}
+    meta = {"generator": "wpcn-opt", "verified": check["verified"], "reason": check["reason"],
+            "min_clearance_m": check["min_clearance_m"], "margin_m": plan.scenario.clearance_m}
+    if not check["verified"]:
+        meta["warning"] = (f"NOT VERIFIED collision-free at margin {plan.scenario.clearance_m:g} m, exported with "
+                           f"--force: {check['reason']}")
+    return meta
+
+
+def to_geojson(plan: Plan, frame, *, sorties=None, geoid_grid: str = GEOID_GRID) -> dict:
+    """A GeoJSON FeatureCollection (RFC 7946) whose features carry a ``layer`` property: area, home, route,
+    hover, coverage, device; positions ``[lon, lat, h]`` to 7 decimals, h above the WGS84 ellipsoid when the
+    geoid grid is found, else above mean sea level (``height_reference`` says which)."""
+    lay = _Layers(plan, frame, sorties or plan.sorties)
+    sc = plan.scenario
+    geo_parts = [lay.geo(lay.flown(s)) for s in lay.sorties] + [lay.geo(lay.devices())]
+    every = np.vstack(geo_parts)
+    sep = geoid_separation_m(every[:, 1], every[:, 0], geoid_grid)
+    if sep is None:
+        reference = (f"heights above mean sea level ({frame.vertical_datum}): the geoid grid {geoid_grid} is not "
+                     "installed for PROJ, so the geoid separation is not applied (RFC 7946 asks for heights above "
+                     "the WGS84 ellipsoid)")
+    else:
+        reference = f"heights above the WGS84 ellipsoid: AMSL ({frame.vertical_datum}) plus the geoid of {geoid_grid}"
+
+    def position(g, sep_row=None):
+        lon, lat, amsl = g
+        return list(lay.rounded([[lon, lat, amsl if sep_row is None else amsl + sep_row]])[0])
+
+    def ring(xy):
+        return [list(p) for p in lay.rounded(lay.lon_lat_xy(xy))]
+
+    def feature(layer, geometry, **props):
+        return {"type": "Feature", "geometry": geometry, "properties": {"layer": layer, **props}}
+
+    def seps(i):
+        if sep is None:
+            return [None] * len(geo_parts[i])
+        start = sum(len(p) for p in geo_parts[:i])
+        return sep[start:start + len(geo_parts[i])]
+
+    features = [feature("area", {"type": "Polygon", "coordinates": [ring(lay.area_xy())]}, name=sc.name)]
+    for k, s in enumerate(lay.sorties, start=1):
+        g, n = geo_parts[k - 1], seps(k - 1)
+        line = [position(row, n[i]) for i, row in enumerate(g)]
+        features.append(feature("home", {"type": "Point", "coordinates": line[0]}, sortie=k))
+        features.append(feature("route", {"type": "LineString", "coordinates": line}, sortie=k,
+                                speed_mps=float(s.speed_mps), length_m=s.flight_length_m,
+                                mission_time_s=s.mission_time_s))
+        for stop in s.stops:
+            q = np.asarray(s.path_m[stop.path_index], dtype=float)
+            features.append(feature("hover", {"type": "Point", "coordinates": line[stop.path_index + 1]},
+                                    sortie=k, order=stop.hover_index + 1, hold_s=stop.hold_s,
+                                    charging_time_s=stop.charging_s, data_time_s=stop.upload_s,
+                                    charging_power_w=stop.charging_power_w, devices=list(stop.devices),
+                                    covered=len(stop.devices)))
+            r = _coverage_radius_m(plan, q)
+            if r > 0:
+                features.append(feature("coverage", {"type": "Polygon", "coordinates": [ring(_disc_xy(q, r))]},
+                                        sortie=k, order=stop.hover_index + 1, ground_radius_m=r))
+    dev_g, dev_n = geo_parts[-1], seps(len(geo_parts) - 1)
+    for i, row in enumerate(dev_g):
+        served = lay.hover_of_device.get(i)
+        features.append(feature("device", {"type": "Point", "coordinates": position(row, dev_n[i])}, index=i,
+                                served=served is not None, sortie=served[0] if served else None,
+                                hover=served[1] + 1 if served else None))
+    return {"type": "FeatureCollection", "features": features, "height_reference": reference}
+
+
+def to_kml(plan: Plan, frame, *, sorties=None, meta: dict | None = None) -> str:
+    """A KML document for Google Earth: folders area, homes, route (LineStrings, altitudeMode absolute: AMSL),
+    hover points (hold times and served devices), coverage discs and devices (clamped to the ground)."""
+    fastkml.require()
+    from fastkml import containers, data, features, geometry, kml
+    from fastkml.enums import AltitudeMode
+    from pygeoif import geometry as pg
+
+    lay = _Layers(plan, frame, sorties or plan.sorties)
+    absolute, ground = AltitudeMode.absolute, AltitudeMode.clamp_to_ground
+
+    def mark(name, geom, description=None):
+        return features.Placemark(name=name, description=description, kml_geometry=geom)
+
+    def polygon(xy):
+        return geometry.Polygon(altitude_mode=ground, geometry=pg.Polygon(lay.rounded(lay.lon_lat_xy(xy))))
+
+    homes, routes, hovers, discs = [], [], [], []
+    for k, s in enumerate(lay.sorties, start=1):
+        g = lay.rounded(lay.geo(lay.flown(s)))
+        homes.append(mark(f"home {k}", geometry.Point(altitude_mode=absolute, geometry=pg.Point(*g[0]))))
+        routes.append(mark(f"sortie {k}", geometry.LineString(altitude_mode=absolute, geometry=pg.LineString(g)),
+                           f"{s.flight_length_m:.1f} m at {s.speed_mps:g} m/s, {s.mission_time_s:.1f} s"))
+        for stop in s.stops:
+            devices = ", ".join(str(d) for d in stop.devices) or "none"
+            hovers.append(mark(f"hover {stop.hover_index + 1}",
+                               geometry.Point(altitude_mode=absolute, geometry=pg.Point(*g[stop.path_index + 1])),
+                               f"sortie {k}; hold {stop.hold_s:.1f} s (charging {stop.charging_s:.1f} s, upload "
+                               f"{stop.upload_s:.1f} s); serves devices {devices}"))
+            q = np.asarray(s.path_m[stop.path_index], dtype=float)
+            r = _coverage_radius_m(plan, q)
+            if r > 0:
+                discs.append(mark(f"coverage {stop.hover_index + 1}", polygon(_disc_xy(q, r)),
+                                  f"ground radius {r:.1f} m"))
+    devices = []
+    for i, g in enumerate(lay.rounded(lay.geo(lay.devices()))):
+        served = lay.hover_of_device.get(i)
+        devices.append(mark(f"device {i}", geometry.Point(altitude_mode=ground, geometry=pg.Point(*g)),
+                            f"served by hover {served[1] + 1} (sortie {served[0]})" if served else "not served"))
+    folders = [containers.Folder(name=name, features=f) for name, f in (
+        ("area", [mark(plan.scenario.name, polygon(lay.area_xy()))]), ("homes", homes), ("route", routes),
+        ("hover points", hovers), ("coverage", discs), ("devices", devices))]
+    extended = data.ExtendedData(elements=[data.Data(name=str(key), value=str(value))
+                                           for key, value in (meta or {}).items()])
+    doc = containers.Document(name=f"wpcn-opt mission: {plan.scenario.name}", features=folders,
+                              description=(meta or {}).get("warning"), extended_data=extended)
+    return kml.KML(features=[doc]).to_string(prettyprint=True)
+
+
+# --------------------------------------------------------------------------------------------- writing
+def sortie_paths(path, n: int) -> list[Path]:
+    """``path`` for one sortie; ``NAME-1.EXT`` ... ``NAME-n.EXT`` beside it for several."""
+    path = Path(path)
+    if n == 1:
+        return [path]
+    return [path.with_name(f"{path.stem}-{k}{path.suffix}") for k in range(1, n + 1)]
+
+
+def mission_texts(plan: Plan, fmt: str, frame, *, alt_frame: str = "relative", firmware: str = "generic",
+                  sorties=None, check: dict | None = None, geoid_grid: str = GEOID_GRID) -> list[str]:
+    """The texts export writes: one per sortie for qgc and wpl, one for geojson and kml."""
     check_choice(fmt, "format", EXPORT_FORMATS)
+    check_alt_frame(alt_frame, plan.scenario)
+    sorties = tuple(sorties or plan.sorties)
+    meta = _export_meta(check, plan)
+    if fmt == "qgc":
+        texts = []
+        for k, s in enumerate(sorties, start=1):
+            lat, lon, home_amsl = _home(s, frame)
+            info = {**meta, "sortie": k, "sorties": len(sorties), "altitude_frame": alt_frame,
+                    "altitude_datum": altitude_datum(alt_frame, frame, home_amsl)}
+            doc = to_qgc_plan(plan, s, frame, alt_frame=alt_frame, firmware=firmware, sorties=sorties)
+            texts.append(dumps({**doc, "wpcn_opt": info}, indent=2) + "\n")
+        return texts
+    if fmt == "wpl":
+        return [to_wpl(plan, s, frame, alt_frame=alt_frame) for s in sorties]
+    info = {**meta, "sorties": len(sorties), "altitude_datum": altitude_datum("amsl", frame)}
+    if fmt == "geojson":
+        doc = to_geojson(plan, frame, sorties=sorties, geoid_grid=geoid_grid)
+        return [dumps({**doc, "wpcn_opt": {**info, "height_reference": doc["height_reference"]}}, indent=1) + "\n"]
+    return [to_kml(plan, frame, sorties=sorties, meta=info) + "\n"]
+
+
+def export_plan(plan: Plan, fmt: str, frame, path, *, force: bool = False, alt_frame: str = "relative",
+                firmware: str = "generic", sorties=None, geoid_grid: str = GEOID_GRID) -> dict:
+    """Write ``plan`` as ``fmt`` after ``export_check``: a plan that is not verified raises ``UnverifiedPlan``
+    (nothing written) unless ``force``.  Every text is built first, then each file is written atomically.
+    Returns the check with ``"paths"``, the files written."""
+    check_choice(fmt, "format", EXPORT_FORMATS)
+    check_choice(firmware, "firmware", tuple(FIRMWARES))
+    check_alt_frame(alt_frame, plan.scenario)
     pyproj.require()  # a missing extra is said before any work
+    if fmt == "kml":
+        fastkml.require()
     check = export_check(plan)
     if not check["verified"] and not force:
         raise UnverifiedPlan(f"Not exported: {check['reason']}; refine the plan (wpcn-opt refine) or pass --force.")
-    meta = {"generator": "wpcn-opt", "verified": check["verified"], "reason": check["reason"],
-            "min_clearance_m": check["min_clearance_m"], "margin_m": plan.scenario.clearance_m}
-    if fmt == "qgc":
-        text = dumps({**to_qgc_plan(plan, origin), "wpcn_opt": meta}, indent=2) + "\n"
-    elif fmt == "wpl":
-        text = to_wpl(plan, origin)
-    else:
-        text = dumps({**to_geojson(plan, origin), "wpcn_opt": meta}, indent=1) + "\n"
-    write_text_atomic(path, text)
-    return check
+    texts = mission_texts(plan, fmt, frame, alt_frame=alt_frame, firmware=firmware, sorties=sorties, check=check,
+                          geoid_grid=geoid_grid)
+    paths = sortie_paths(path, len(texts))
+    for text, p in zip(texts, paths):
+        write_text_atomic(p, text)
+    return {**check, "paths": [str(p) for p in paths]}

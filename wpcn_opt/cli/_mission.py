@@ -38,7 +38,7 @@ def register(sub) -> None:
     from wpcn_opt.heuristics.uttop import ALGORITHMS as ROUTE_ALGORITHMS
 
     from ..core._tour import ORDER_METHODS
-    from ..export import EXPORT_FORMATS
+    from ..export import ALT_FRAMES, EXPORT_FORMATS, FIRMWARES
     from ..pipeline import PipelineConfig
     from ..plots import DEFAULT_DPI, FIGURE_WIDTHS_IN, PLOT_KINDS
 
@@ -100,19 +100,34 @@ def register(sub) -> None:
     add_quiet(p, help_text="no 'wrote FILE' line")
     p.set_defaults(handler=_plot, flags={"dpi": "--dpi"})
 
-    p = sub.add_parser("export", help="export a plan as a QGroundControl plan, MAVLink WPL or GeoJSON file",
-                       description="Convert the plan's local east/north/up metres to WGS84 from a geodetic origin "
-                                   "and write a mission file.  The plan is verified first: one that is not "
-                                   "collision-free at the scenario's clearance (or breaks C1-C4) is refused "
-                                   "with exit code 3 unless --force.")
+    p = sub.add_parser("export", help="export a plan as QGroundControl plan, MAVLink WPL, GeoJSON or KML files",
+                       description="Write the plan's sorties as mission files an autopilot flies: take-off above "
+                                   "home, the planned speed, one waypoint per vertex (hover points hold for their "
+                                   "time), landing at home; QGC and WPL write one file per sortie (FILE for one, "
+                                   "FILE-1, FILE-2, ... for several).  The plan is verified first: one that is not "
+                                   "collision-free at the scenario's clearance (or breaks C1-C4) is refused with "
+                                   "exit code 3 unless --force.  Altitude datums: --alt-frame relative writes "
+                                   "metres above home's ground (MAV frame 3), amsl metres above mean sea level "
+                                   "(frame 0), terrain metres above the ground below (frame 10, a real DEM only); "
+                                   "KML writes AMSL, GeoJSON heights above the WGS84 ellipsoid where PROJ has the "
+                                   "EGM96 grid, else AMSL (the file says which).")
     p.add_argument("plan", help="plan file ('-': standard input)")
-    p.add_argument("--format", required=True, choices=EXPORT_FORMATS, help="mission file format")
-    p.add_argument("--origin", metavar="LAT,LON[,ALT]",
-                   help="geodetic position of the local origin (degrees, metres; ALT default 0); not needed for a "
-                        "scenario with a georeference (a real site), whose altitudes are written absolute")
-    p.add_argument("-o", "--output", metavar="FILE", required=True, help="mission file")
+    p.add_argument("--format", required=True, choices=EXPORT_FORMATS, help="file format")
+    p.add_argument("--origin", metavar="LAT,LON,ALT",
+                   help="where a paper scenario's local frame lies: its origin (x = y = 0 and z = 0, the terrain "
+                        "model's zero level) at LAT, LON (degrees, WGS84) and ALT metres above mean sea level, so "
+                        "a point's AMSL altitude is ALT + z (default: the scenario's georeference; a site needs "
+                        "none)")
+    p.add_argument("--alt-frame", choices=ALT_FRAMES, default="relative",
+                   help="altitudes of QGC and WPL items: relative (above home's ground), amsl (above mean sea "
+                        "level), terrain (above the ground below; a real DEM only) (default %(default)s)")
+    p.add_argument("--firmware", choices=tuple(FIRMWARES), default="generic",
+                   help="autopilot of the QGC plan (firmwareType: px4 12, ardupilot 3, generic 0) "
+                        "(default %(default)s)")
+    p.add_argument("-o", "--output", metavar="FILE", required=True,
+                   help="mission file (QGC, WPL: FILE-1, FILE-2, ... for several sorties)")
     p.add_argument("--force", action="store_true",
-                   help="export even a plan that is not verified collision-free (marked unverified in the file)")
+                   help="export even a plan that is not verified collision-free (a warning in the file's metadata)")
     add_quiet(p, help_text="no 'wrote FILE' line")
     p.set_defaults(handler=_export)
 
@@ -240,8 +255,10 @@ def _history(data, path):
 def _export(args) -> int:
     from ..export import export_plan, mission_frame
     plan = load_plan(args.plan)
-    check = export_plan(plan, args.format, mission_frame(plan, args.origin), args.output, force=args.force)
-    say_wrote(args.output, args)
+    check = export_plan(plan, args.format, mission_frame(plan, args.origin), args.output, force=args.force,
+                        alt_frame=args.alt_frame, firmware=args.firmware)
+    for path in check["paths"]:
+        say_wrote(path, args)
     if not check["verified"]:
         print(f"wpcn-opt: warning: exported an unverified plan (--force): {check['reason']}", file=sys.stderr)
     return 0
