@@ -346,6 +346,18 @@ def test_two_sorties_write_two_mission_files_each_from_its_home(tmp_path, paper_
     assert len(holds) == sum(st.hold_s > 0 for st in paper_plan.sorties[0].stops)
 
 
+def test_a_bad_second_path_writes_no_file_and_a_site_refuses_an_origin(tmp_path, paper_plan, site_plan):
+    from wpcn_opt.export import mission_frame
+
+    (tmp_path / "m-2.plan").mkdir()
+    with pytest.raises(ValidationError, match="m-2.plan"):
+        export_plan(paper_plan, "qgc", ORIGIN, tmp_path / "m.plan", sorties=_cut_in_two(paper_plan))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m-2.plan"]
+    with pytest.raises(ValidationError, match="its own georeference"):
+        mission_frame(site_plan, "47,8,400")
+    assert isinstance(mission_frame(site_plan), GeoreferencedFrame)
+
+
 def test_geojson_layers_valid_with_seven_decimals_and_amsl_heights_without_a_geoid_grid(paper_plan):
     import geojson
 

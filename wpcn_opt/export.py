@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from .core._errors import NoSafePlanError, ValidationError, format_value
-from .core._jsonio import dumps, write_text_atomic
+from .core._jsonio import check_output_path, dumps, write_text_atomic
 from .core._optional import OptionalModule
 from .core._physics import ground_coverage_radius_m
 from .core._plan import Plan
@@ -332,7 +332,7 @@ def to_wpl(plan: Plan, sortie, frame, *, alt_frame: str = "relative") -> str:
         p = it.params
         nav = it.command != MAV_CMD_DO_CHANGE_SPEED
         rows.append("\t".join([str(n), "0", str(it.frame), str(it.command)]
-                              + [_wpl_number(v, "g") for v in p[:4]]
+                              + [_wpl_number(v, ".10g") for v in p[:4]]
                               + ([f"{p[4]:.8f}", f"{p[5]:.8f}", f"{p[6]:.3f}"] if nav else ["0", "0", "0"])
                               + ["1"]))
     return "\n".join(rows) + "\n"
@@ -580,7 +580,7 @@ def export_plan(plan: Plan, fmt: str, frame, path, *, force: bool = False, alt_f
         raise UnverifiedPlan(f"Not exported: {check['reason']}; refine the plan (wpcn-opt refine) or pass --force.")
     texts = mission_texts(plan, fmt, frame, alt_frame=alt_frame, firmware=firmware, sorties=sorties, check=check,
                           geoid_grid=geoid_grid)
-    paths = sortie_paths(path, len(texts))
+    paths = [check_output_path(p) for p in sortie_paths(path, len(texts))]   # every path before any file
     for text, p in zip(texts, paths):
         write_text_atomic(p, text)
     return {**check, "paths": [str(p) for p in paths]}
