@@ -484,6 +484,30 @@ def test_export_refuses_an_unverified_plan_unless_forced(tmp_path, capsys):
     assert doc["wpcn_opt"]["verified"] is False and "collides" in doc["wpcn_opt"]["reason"]
 
 
+def test_cli_exports_a_site_over_terrain_for_px4(tmp_path, capsys, site_plan):
+    p = tmp_path / "site-plan.json"
+    site_plan.save(p)
+    out = tmp_path / "m.plan"
+    assert main(["export", str(p), "--format", "qgc", "--alt-frame", "terrain", "--firmware", "px4", "-o",
+                 str(out)]) == 0
+    assert capsys.readouterr().err == f"wrote {out}\n"
+    doc = json.loads(out.read_text())
+    assert qgc_errors(doc) == [] and doc["mission"]["firmwareType"] == 12
+    assert {it["frame"] for it in doc["mission"]["items"]} == {10, 2}
+    assert "above the ground below" in doc["wpcn_opt"]["altitude_datum"]
+
+
+def test_kml_without_fastkml_names_the_extra(tmp_path, capsys, monkeypatch, paper_plan):
+    import sys
+
+    p = tmp_path / "plan.json"
+    paper_plan.save(p)
+    monkeypatch.setitem(sys.modules, "fastkml", None)   # import fastkml -> ImportError
+    assert main(["export", str(p), "--format", "kml", "--origin", "47,8,400", "-o", str(tmp_path / "m.kml")]) == 5
+    assert capsys.readouterr().err == 'wpcn-opt: error: KML export needs fastkml: pip install "wpcn-opt[export]"\n'
+    assert not (tmp_path / "m.kml").exists()
+
+
 def test_export_marks_a_verified_plan_verified(tmp_path, paper_plan):
     f = tmp_path / "m.geojson"
     check = export_plan(paper_plan, "geojson", ORIGIN, f)
