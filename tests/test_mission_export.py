@@ -21,6 +21,7 @@ from wpcn_opt.export import (  # noqa: E402
     GeoOrigin,
     GeoreferencedFrame,
     export_plan,
+    geoid_separation_m,
     mission_texts,
     parse_origin,
     to_geojson,
@@ -362,7 +363,7 @@ def test_geojson_layers_valid_with_seven_decimals_and_amsl_heights_without_a_geo
     import geojson
 
     sorties = _cut_in_two(paper_plan)
-    text = mission_texts(paper_plan, "geojson", ORIGIN, sorties=sorties)[0]
+    text = mission_texts(paper_plan, "geojson", ORIGIN, sorties=sorties, geoid_grid="no_such_geoid_grid.tif")[0]
     doc = geojson.loads(text)
     assert doc.is_valid, doc.errors()
     layers = {}
@@ -385,6 +386,15 @@ def test_geojson_layers_valid_with_seven_decimals_and_amsl_heights_without_a_geo
         assert max(_dist_m(a, b, c, d) for (b, a, _), c, d in zip(coords, lat, lon)) < 0.01
         assert all(abs(v * 1e7 - round(v * 1e7)) < 1e-6 for v in coords[:, :2].ravel())   # 7 decimals
         assert route["properties"]["sortie"] == k + 1
+
+
+def test_egm96_geoid_heights_match_nga_test_points():
+    # NGA's published EGM96 check values (lat, lon, N in m); the 15' grid interpolates them to a few cm
+    if geoid_separation_m([0.0], [0.0]) is None:
+        pytest.skip("the EGM96 grid is not installed (Debian: apt install proj-data)")
+    lat, lon, n = np.array([(38.6281550, 269.7791550 - 360.0, -31.628), (-14.6212170, 305.0211140 - 360.0, -2.969),
+                            (46.8743190, 102.4487290, -43.575)]).T
+    assert geoid_separation_m(lat, lon) == pytest.approx(n, abs=0.06)
 
 
 def test_geojson_heights_are_ellipsoidal_with_a_geoid_grid(tmp_path, paper_plan):

@@ -30,6 +30,7 @@ any other raises ``UnverifiedPlan`` (exit 3) unless ``force``, which writes a wa
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -81,6 +82,9 @@ HOLD_STEP_S = 0.1
 GEOFENCE_MARGIN_M = 5.0
 #: PROJ's name of the EGM96 15' geoid grid (PROJ-data, us_nga); used when PROJ finds it
 GEOID_GRID = "us_nga_egm96_15.tif"
+#: where operating systems install PROJ's grids (Debian's and Ubuntu's ``proj-data`` package puts EGM96 there as
+#: ``egm96_15.gtx``, which PROJ also opens under ``GEOID_GRID``'s name); searched after pyproj's own data folder
+SYSTEM_PROJ_DATA_DIRS = ("/usr/share/proj", "/usr/local/share/proj")
 #: decimal places of GeoJSON and KML coordinates (1e-7 degree: about 1 cm) and heights (1 mm)
 DEGREE_DECIMALS = 7
 HEIGHT_DECIMALS = 3
@@ -339,15 +343,31 @@ def to_wpl(plan: Plan, sortie, frame, *, alt_frame: str = "relative") -> str:
 
 
 # ---------------------------------------------------------------------------------------- GeoJSON, KML
+def _geoid_transformer(grid: str):
+    pipeline = ("+proj=pipeline +step +proj=axisswap +order=2,1 +step +proj=unitconvert +xy_in=deg +xy_out=rad "
+                f"+step +proj=vgridshift +grids={grid} +multiplier=1 "
+                "+step +proj=unitconvert +xy_in=rad +xy_out=deg +step +proj=axisswap +order=2,1")
+    try:
+        return pyproj.Transformer.from_pipeline(pipeline)
+    except pyproj.exceptions.ProjError:
+        pass
+    known = set(pyproj.datadir.get_data_dir().split(os.pathsep))
+    extra = [d for d in SYSTEM_PROJ_DATA_DIRS if os.path.isdir(d) and d not in known]
+    if not extra:
+        return None
+    for d in extra:
+        pyproj.datadir.append_data_dir(d)
+    try:
+        return pyproj.Transformer.from_pipeline(pipeline)
+    except pyproj.exceptions.ProjError:
+        return None
+
+
 def geoid_separation_m(lat_deg, lon_deg, grid: str = GEOID_GRID):
     """(n,) geoid heights N above the WGS84 ellipsoid from the vertical grid ``grid`` (a PROJ grid name or a
     file), or None when PROJ cannot open it (no network; docs/formats.md)."""
-    try:
-        t = pyproj.Transformer.from_pipeline(
-            "+proj=pipeline +step +proj=axisswap +order=2,1 +step +proj=unitconvert +xy_in=deg +xy_out=rad "
-            f"+step +proj=vgridshift +grids={grid} +multiplier=1 "
-            "+step +proj=unitconvert +xy_in=rad +xy_out=deg +step +proj=axisswap +order=2,1")
-    except pyproj.exceptions.ProjError:
+    t = _geoid_transformer(str(grid))
+    if t is None:
         return None
     lat = np.atleast_1d(np.asarray(lat_deg, dtype=float))
     _, _, n = t.transform(lat, np.atleast_1d(np.asarray(lon_deg, dtype=float)), np.zeros(lat.shape))
