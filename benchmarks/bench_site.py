@@ -23,7 +23,6 @@ from pathlib import Path
 
 import numpy as np
 
-from wpcn_opt.core._evaluate import flown_segments
 from wpcn_opt.core._jsonio import write_json_atomic, write_text_atomic
 from wpcn_opt.pipeline import run_pipeline
 
@@ -52,7 +51,7 @@ def symbolic_gap_m(terrain, n=20_000, seed=0) -> float:
 
 
 def dense_clearance_m(plan, spacing_m=0.25) -> float:
-    a, b = (x.reshape(-1, 3) for x in flown_segments(plan.hover_points, plan.waypoints))
+    a, b = plan.flown_segments()
     length = np.linalg.norm(b - a, axis=1)
     n = np.maximum(np.ceil(length / spacing_m), 1).astype(int) + 1
     seg = np.repeat(np.arange(len(a)), n)

@@ -162,6 +162,10 @@ def optimal_hover(plan: Plan, *, margin_m: float, route_ok: bool, trust_m: float
     rep = PartReport(part="hover", solver="CasADi/IPOPT", objective="f2+f3", before=b.f2 + b.f3,
                      after=b.f2 + b.f3)
     rep.details.update(f2_before=b.f2, f3_before=b.f3)
+    if plan.scenario.has_home:
+        rep.reason = "not available for a mission with a home: the hover NLP moves the closed tour's nodes only"
+        rep.seconds = time.perf_counter() - t0
+        return plan, rep
     if plan.n_waypoints == 0 or not route_ok:
         rep.reason = "needs a verified route with waypoints (K > 0)"
         rep.seconds = time.perf_counter() - t0

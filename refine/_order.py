@@ -39,6 +39,10 @@ def optimal_order(plan: Plan, *, margin_m: float, **nlp) -> tuple[Plan, PartRepo
     before = plan.objectives
     rep = PartReport(part="order", solver="exact TSP (Held-Karp / HiGHS), then CasADi/IPOPT", objective="f3",
                      before=before.f3, after=before.f3)
+    if plan.scenario.has_home:
+        rep.reason = "not available for a mission with a home: the sorties are ordered before the route stage"
+        rep.seconds = time.perf_counter() - t0
+        return plan, rep
     q = plan.hover_points
     m = len(q)
     order, exact = tsp_tour(q, time_limit_s=nlp.get("max_seconds", 30.0))

@@ -16,12 +16,13 @@ __all__ = ["staircase_waypoints", "lifted_waypoints"]
 
 
 def lifted_waypoints(scenario, hover_points, n_waypoints: int, *, margin_m: float,
-                     headroom_m: float = 1.0) -> np.ndarray:
-    """(M, K, 3) waypoints evenly along each straight segment, each lifted to at least
-    ``Ob + margin + headroom`` (within the altitude bounds).  Not collision-free in general (the pieces between
-    waypoints may still cut a hill); a warm start for the waypoint NLP."""
+                     headroom_m: float = 1.0, ends=None) -> np.ndarray:
+    """(M, K, 3) waypoints evenly along each straight segment (of the closed tour, or of the legs
+    ``hover_points[l] -> ends[l]``), each lifted to at least ``Ob + margin + headroom`` (within the altitude
+    bounds).  Not collision-free in general (the pieces between waypoints may still cut a hill); a warm start
+    for the waypoint NLP."""
     k = check_int(n_waypoints, "n_waypoints", owner="lifted_waypoints", lo=1)
-    w = straight_waypoints(hover_points, k)
+    w = straight_waypoints(hover_points, k, ends)
     ob = scenario.terrain.height(w[..., 0], w[..., 1])
     w[..., 2] = np.clip(np.maximum(w[..., 2], ob + margin_m + headroom_m),
                         *scenario.waypoint_z_bounds_m(w[..., 0], w[..., 1]))

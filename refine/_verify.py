@@ -41,7 +41,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from wpcn_opt.core import Plan, flown_segments, segment_clearance_m
+from wpcn_opt.core import Plan, segment_clearance_m
 from wpcn_opt.core._validation import check_real
 
 from ._bounds import curvature_bound
@@ -210,7 +210,7 @@ def verify(plan: Plan, *, margin_m: float | None = None, resolution_m: float | N
         res_m = check_real(resolution_m, "resolution_m", owner="verify", lo=max(0.05, floor_m), hi=50.0)
     err = sc.terrain.mesh_error_m(res_m, (sc.area_x_m, sc.area_y_m))
     radius = margin + err
-    a, b = (x.reshape(-1, 3) for x in flown_segments(plan.hover_points, plan.waypoints))
+    a, b = plan.flown_segments()
     if err <= MAX_USEFUL_MESH_ERROR_M:
         # the reach is padded by the largest useful mesh error (the capsules grow to margin + measured error)
         mesh_obj, n_tri, measured = terrain_mesh(sc, res_m, sc.waypoint_z_box_m[0] - radius,
@@ -221,8 +221,9 @@ def verify(plan: Plan, *, margin_m: float | None = None, resolution_m: float | N
         n_tri, measured = 0, 0.0
         flags = np.ones(len(a), bool)
     ter = sc.terrain
-    vertex_clear = a[:, 2] - ter.height(a[:, 0], a[:, 1])
-    below = (vertex_clear < margin) | (np.roll(vertex_clear, -1) < margin)
+    start_clear = a[:, 2] - ter.height(a[:, 0], a[:, 1])
+    end_clear = b[:, 2] - ter.height(b[:, 0], b[:, 1])
+    below = (start_clear < margin) | (end_clear < margin)
     clearance = segment_clearance_m(ter, a, b)
     examine = np.flatnonzero(flags | below)
     colliding = [int(i) for i in examine[clearance[examine] < margin - VERIFY_TOL_M]]

@@ -25,8 +25,6 @@ import time
 
 import numpy as np
 
-from wpcn_opt.core._tour import tour_length
-
 from ._bounds import curvature_bound, sagitta_dip_m
 
 __all__ = ["WaypointNLP", "DEFAULT_RHO", "NLP_SAMPLE_SPACING_M", "DEFAULT_EPS_M"]
@@ -61,11 +59,15 @@ def _sparse(rows, cols, vals, shape):
 
 class WaypointNLP:
     """The waypoint NLP for fixed hover points ``hover_points (M, 3)`` and ``K`` waypoints per segment,
-    with sample counts sized from the warm start ``waypoints0 (M, K, 3)``."""
+    with sample counts sized from the warm start ``waypoints0 (M, K, 3)``.
+
+    ``next_leg`` (L,): for a mission with a home, ``hover_points`` are the start points of its L legs
+    (``Plan.leg_endpoints``) and ``next_leg[l]`` the leg flown after leg l (``core._evaluate.leg_stations``), so
+    leg l ends where leg ``next_leg[l]`` starts; None is the closed tour (``next_leg[l] = l + 1``, cyclic)."""
 
     def __init__(self, scenario, hover_points, waypoints0, *, margin_m, rho=DEFAULT_RHO,
                  spacing_m=NLP_SAMPLE_SPACING_M, eps_m=DEFAULT_EPS_M, free_hover=False, hover_trust_m=0.0,
-                 frozen_hover=None):
+                 frozen_hover=None, next_leg=None):
         import casadi as ca
 
         t0 = time.perf_counter()
@@ -85,14 +87,17 @@ class WaypointNLP:
         node_is_wp[:: k + 1] = False
         wp_node = np.flatnonzero(node_is_wp)
         nodes0 = np.concatenate([q[:, None, :], w0], axis=1).reshape(-1, 3)
-        d0 = np.roll(nodes0, -1, axis=0) - nodes0
+        nxt = np.roll(np.arange(n_nodes), -1)
+        if next_leg is not None:      # the last waypoint of leg l flies to the start of leg next_leg[l]
+            nxt[k:: k + 1] = np.asarray(next_leg, dtype=np.intp) * (k + 1)
+        self._nxt = nxt
+        d0 = nodes0[nxt] - nodes0
         len0 = np.sqrt((d0 ** 2).sum(1))
         seg_len = len0.reshape(m, k + 1).sum(1)
         cap = np.maximum(GROWTH * len0, GROWTH * np.repeat(seg_len / (k + 1), k + 1))
         cap = np.maximum(cap, spacing_m)
         n_int = np.ceil(cap / spacing_m).astype(int) - 1           # interior samples of each piece
         self.length_cap_m = cap
-        nxt = np.roll(np.arange(n_nodes), -1)
 
         self.free_hover = bool(free_hover)
         hover_node = np.flatnonzero(~node_is_wp)
@@ -277,7 +282,8 @@ class WaypointNLP:
                 "objective": obj, "shortfall_m": shortfall}
 
     def tour_length(self, x) -> float:
-        return tour_length(self.nodes(x))
+        nodes = self.nodes(x)
+        return float(np.sqrt(((nodes[self._nxt] - nodes) ** 2).sum(-1)).sum())
 
     def waypoints(self, x) -> np.ndarray:
         """(M, K, 3) waypoints of a variable vector, clipped into the box bounds."""

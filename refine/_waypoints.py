@@ -8,7 +8,7 @@ import time
 import numpy as np
 
 from wpcn_opt.core import CLEARANCE_CHECK_SPACING_M, Plan
-from wpcn_opt.core._tour import tour_length
+from wpcn_opt.core._evaluate import leg_stations
 
 from ._report import PartReport
 from ._routes import lifted_waypoints
@@ -38,6 +38,7 @@ def optimal_waypoints(plan: Plan, *, margin_m: float, input_ok: bool, rho: float
     t0 = time.perf_counter()
     kw = dict(margin_m=margin_m, input_ok=input_ok, rho=rho, spacing_m=spacing_m, max_iter=max_iter,
               max_seconds=max_seconds, resolution_m=resolution_m)
+    starts, ends = plan.leg_endpoints()
     if plan.n_waypoints == 0:
         rep = PartReport(part="waypoints", solver="CasADi/IPOPT", objective="f3", before=plan.objectives.f3,
                          after=plan.objectives.f3)
@@ -47,12 +48,11 @@ def optimal_waypoints(plan: Plan, *, margin_m: float, input_ok: bool, rho: float
             return plan, rep
         # a colliding straight tour: repair it with REPAIR_WAYPOINTS per segment, warm-started from the
         # straight tour with its waypoints lifted over the terrain (the NLP handles an infeasible start)
-        warm = lifted_waypoints(plan.scenario, plan.hover_points, REPAIR_WAYPOINTS, margin_m=margin_m)
+        warm = lifted_waypoints(plan.scenario, starts, REPAIR_WAYPOINTS, margin_m=margin_m, ends=ends)
         out, rep = _attempt(plan, warm, **kw)
         rep.details["warm_start"] = f"lifted straight tour, K = {REPAIR_WAYPOINTS}"
     else:
-        q = plan.hover_points
-        straight = tour_length(q)
+        straight = float(np.sqrt(((ends - starts) ** 2).sum(-1)).sum())
         if not input_ok and plan.objectives.f3 > DETOUR_RESTART * straight:
             # a colliding route far longer than the straight tour is no warm start: begin from lifted waypoints
             out, rep = plan, PartReport(part="waypoints", solver="CasADi/IPOPT", outcome="kept",
@@ -61,7 +61,7 @@ def optimal_waypoints(plan: Plan, *, margin_m: float, input_ok: bool, rho: float
             out, rep = _attempt(plan, plan.waypoints, **kw)
         if rep.outcome == "kept" and not input_ok:
             first = (rep.raw_status, rep.reason, rep.iterations)
-            warm = lifted_waypoints(plan.scenario, plan.hover_points, plan.n_waypoints, margin_m=margin_m)
+            warm = lifted_waypoints(plan.scenario, starts, plan.n_waypoints, margin_m=margin_m, ends=ends)
             out, rep = _attempt(plan, warm, **kw)
             rep.iterations += first[2]
             rep.details["warm_start"] = (f"lifted straight tour, K = {plan.n_waypoints} (from the input's "
@@ -75,8 +75,11 @@ def _attempt(plan: Plan, warm, *, margin_m, input_ok, rho, spacing_m, max_iter, 
     before = plan.objectives.f3
     rep = PartReport(part="waypoints", solver="CasADi/IPOPT", objective="f3", before=before, after=before)
     try:
-        nlp = WaypointNLP(plan.scenario, plan.hover_points, warm, margin_m=margin_m, rho=rho,
-                          spacing_m=spacing_m)
+        starts, _ = plan.leg_endpoints()
+        next_leg = None if plan.sortie_sizes is None else \
+            leg_stations(plan.scenario.n_hover_points, plan.sortie_sizes)[2]
+        nlp = WaypointNLP(plan.scenario, starts, warm, margin_m=margin_m, rho=rho, spacing_m=spacing_m,
+                          next_leg=next_leg)
         sol = nlp.solve_ipopt(max_iter=max_iter, max_seconds=max_seconds)
     except Exception as exc:  # CasADi raises RuntimeError on evaluation errors
         rep.status, rep.outcome, rep.raw_status = "solver_error", "kept", type(exc).__name__

@@ -88,7 +88,7 @@ def _bad(d, path, value):
 
 BAD_PLANS = [
     (("format",), "wpcn-scenario", "format"),
-    (("version",), 2, "version"),
+    (("version",), 3, "version"),
     (("hover_points",), KeyError, "hover_points"),
     (("hover_points",), [[1, 2, 3]], "hover_points"),
     (("hover_points", 0, 2), float("nan"), "hover_points"),

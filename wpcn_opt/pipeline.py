@@ -14,13 +14,20 @@ import time
 from dataclasses import dataclass, field
 
 from .core._budget import PAPER_GENERATIONS, PAPER_ITERATIONS, PAPER_POP_SIZE, PAPER_WAYPOINTS_PER_SEGMENT
-from .core._errors import ValidationError
+from .core._errors import NoSafePlanError, ValidationError
 from .core._evaluate import COVERAGE_MODES
+from .core._mission import format_mission, mission_summary
+from .core._params import BATTERY_RESERVE, BATTERY_WH, J_PER_WH
+from .core._physics import check_speed, cruise_speed_mps
 from .core._plan import Plan
 from .core._scenario import Scenario
 from .core._text import elapsed_progress, format_table
 from .core._tour import ORDER_METHODS
 from .core._validation import check_bool, check_choice, check_int, check_real
+
+#: splits tried for a mission with a home: the split uses straight legs, so a routed sortie whose detours take
+#: it over the battery budget is split again with the budget shrunk by its excess
+MAX_SPLIT_ROUNDS = 4
 
 __all__ = ["PipelineConfig", "PipelineResult", "run_pipeline", "format_summary"]
 
@@ -43,6 +50,11 @@ class PipelineConfig:
     ``COVERAGE_MODES``), budgets against the chosen algorithm's parameter table, so
     ``PipelineConfig(route_pop_size=2)`` raises ``ValidationError`` naming the field and its range.
 
+    ``speed``: the cruise speed, ``"min-power"`` (the paper's 10.21 m/s), ``"max-range"`` (least energy per
+    metre, about 18.3 m/s) or m/s; None keeps the scenario's (``uav.speed_mps``).  ``battery_wh`` and
+    ``battery_reserve`` replace the scenario's battery (``uav``); for a scenario with a home the hover points are
+    split into sorties that each fit it (``core._sorties``).
+
     ``time_limit_s`` bounds the wall time of each solver call of the tour ordering (HiGHS) and of refine (each
     IPOPT solve); ``None`` leaves only iteration counts binding, so the same seed gives the same numbers on a
     slow or loaded machine (the coverage bound keeps its own limit).
@@ -64,6 +76,9 @@ class PipelineConfig:
     coverage_mode: str = "distinct"
     seed: int = 0
     time_limit_s: float | None = 30.0
+    speed: str | float | None = None
+    battery_wh: float | None = None
+    battery_reserve: float | None = None
 
     def __post_init__(self):
         from wpcn_opt.heuristics.upaop import ALGORITHMS as HOVER_ALGORITHMS
@@ -78,6 +93,12 @@ class PipelineConfig:
         check_choice(self.selection, "selection", STRATEGIES, owner=o)
         check_choice(self.order, "order", ORDER_METHODS, owner=o)
         check_choice(self.coverage_mode, "coverage_mode", COVERAGE_MODES, owner=o)
+        if self.speed is not None:
+            check_speed(self.speed, "speed", owner=o)
+        if self.battery_wh is not None:
+            BATTERY_WH.check(self.battery_wh, "battery_wh", o, noun="field")
+        if self.battery_reserve is not None:
+            BATTERY_RESERVE.check(self.battery_reserve, "battery_reserve", o, noun="field")
         for name in ("refine", "refine_hover", "verify", "coverage_bound"):
             check_bool(getattr(self, name), name, owner=o)
         HOVER_ALGORITHMS.check(self.hover_algorithm, "hover_algorithm", owner=o)
@@ -95,6 +116,18 @@ class PipelineConfig:
 
     def replace(self, **changes) -> PipelineConfig:
         return dataclasses.replace(self, **changes)
+
+    def apply_uav(self, scenario: Scenario) -> Scenario:
+        """``scenario`` with this config's cruise speed and battery in its ``uav`` (unchanged where None)."""
+        uav = scenario.uav
+        changes = {}
+        if self.speed is not None:
+            changes["speed_mps"] = cruise_speed_mps(self.speed, uav)
+        if self.battery_wh is not None:
+            changes["battery_wh"] = float(self.battery_wh)
+        if self.battery_reserve is not None:
+            changes["battery_reserve"] = float(self.battery_reserve)
+        return scenario.replace(uav=dataclasses.replace(uav, **changes)) if changes else scenario
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -151,6 +184,7 @@ class PipelineResult:
             "heuristic": {"f1": h.f1, "f2_s": h.f2, "f3_m": h.f3},
             "stage_seconds": dict(self.stage_seconds), "verified": self.verified,
             "min_clearance_m": None if self.verify_result is None else self.verify_result.min_clearance_m,
+            "mission": mission_summary(self.plan),
         }
 
 
@@ -158,11 +192,11 @@ def run_pipeline(scenario: Scenario, config: PipelineConfig | None = None, *, pr
                  **overrides) -> PipelineResult:
     """Plan a mission end to end.  ``overrides`` replace fields of ``config`` (or of the defaults)."""
     from wpcn_opt.heuristics.upaop import certify_coverage, select, solve_hover
-    from wpcn_opt.heuristics.uttop import solve_route
 
     if not isinstance(scenario, Scenario):
         raise ValidationError("run_pipeline needs a Scenario (use Scenario.paper(k) or Scenario.from_dict).")
     config = (config or PipelineConfig()).replace(**overrides) if overrides else (config or PipelineConfig())
+    scenario = config.apply_uav(scenario)
     seconds: dict = {}
 
     t = time.perf_counter()
@@ -179,30 +213,23 @@ def run_pipeline(scenario: Scenario, config: PipelineConfig | None = None, *, pr
             bound = int(certify_coverage(scenario).upper_bound)
         seconds["coverage_bound"] = time.perf_counter() - t
 
-    route = None
-    t = time.perf_counter()
-    if config.route_algorithm is not None and config.n_waypoints > 0:
-        route = solve_route(plan, K=config.n_waypoints, algorithm=config.route_algorithm,
-                            pop_size=config.route_pop_size, iterations=config.route_iterations, seed=config.seed,
-                            order=config.order, progress=progress, report_as_is=False,
-                            time_limit_s=config.time_limit_s)
-        plan = route.plan
-    elif config.order == "tsp":
-        from .core._tour import order_tour
-        perm = order_tour(plan.hover_points, method="tsp", time_limit_s=config.time_limit_s)
-        plan = plan.replace(hover_points=plan.hover_points[perm], charging_power_w=plan.charging_power_w[perm])
-    seconds["route"] = time.perf_counter() - t
-    heuristic_plan = plan
-
-    report = None
-    if config.refine:
-        from wpcn_opt.refine import refine
-        t = time.perf_counter()
-        # waypoints=True also for a straight (K = 0) tour: refine repairs one that crosses a hill
-        with elapsed_progress("refine: power program, waypoint NLP, verification", progress):
-            plan, report = refine(plan, powers=True, waypoints=True, hover=config.refine_hover,
-                                  max_seconds=config.time_limit_s)
-        seconds["refine"] = time.perf_counter() - t
+    hover_plan, budget_j, extras = plan, scenario.uav.usable_energy_j, {}
+    for split_round in range(1, MAX_SPLIT_ROUNDS + 1):
+        if scenario.has_home:
+            from .core._sorties import plan_sorties
+            plan = plan_sorties(hover_plan, budget_j=budget_j, time_limit_s=config.time_limit_s)
+        plan, heuristic_plan, route, report = _route_and_refine(plan, config, seconds, progress)
+        if not scenario.has_home:
+            break
+        need = max(s.energy_j(scenario.uav)["total_j"] for s in plan.sorties)
+        extras = {"split_rounds": split_round, "split_budget_wh": budget_j / J_PER_WH}
+        if need <= scenario.uav.usable_energy_j:
+            break
+        budget_j *= scenario.uav.usable_energy_j / need
+    else:
+        raise NoSafePlanError(f"No split into sorties fits the battery after {MAX_SPLIT_ROUNDS} rounds: the routed "
+                              f"sorties' detours keep one of them above the usable "
+                              f"{scenario.uav.usable_energy_j / J_PER_WH:.1f} Wh.")
 
     verdict = None
     if config.verify:
@@ -214,7 +241,38 @@ def run_pipeline(scenario: Scenario, config: PipelineConfig | None = None, *, pr
 
     return PipelineResult(plan=plan, heuristic_plan=heuristic_plan, config=config, stage_seconds=seconds,
                           hover_result=hover, route_result=route, refine_report=report, verify_result=verdict,
-                          coverage_bound=bound)
+                          coverage_bound=bound, extras=extras)
+
+
+def _route_and_refine(plan, config, seconds, progress):
+    """The route stage (or the tour order alone) and refine: (plan, heuristic plan, route result, report)."""
+    from wpcn_opt.heuristics.uttop import solve_route
+
+    route = None
+    t = time.perf_counter()
+    if config.route_algorithm is not None and config.n_waypoints > 0:
+        route = solve_route(plan, K=config.n_waypoints, algorithm=config.route_algorithm,
+                            pop_size=config.route_pop_size, iterations=config.route_iterations, seed=config.seed,
+                            order=config.order, progress=progress, report_as_is=False,
+                            time_limit_s=config.time_limit_s)
+        plan = route.plan
+    elif config.order == "tsp":
+        from .core._tour import order_mission
+        perm = order_mission(plan.hover_points, method="tsp", time_limit_s=config.time_limit_s, **plan.legs)
+        plan = plan.replace(hover_points=plan.hover_points[perm], charging_power_w=plan.charging_power_w[perm])
+    seconds["route"] = seconds.get("route", 0.0) + time.perf_counter() - t
+    heuristic_plan = plan
+
+    report = None
+    if config.refine:
+        from wpcn_opt.refine import refine
+        t = time.perf_counter()
+        # waypoints=True also for a straight (K = 0) tour: refine repairs one that crosses a hill
+        with elapsed_progress("refine: power program, waypoint NLP, verification", progress):
+            plan, report = refine(plan, powers=True, waypoints=True, hover=config.refine_hover,
+                                  max_seconds=config.time_limit_s)
+        seconds["refine"] = seconds.get("refine", 0.0) + time.perf_counter() - t
+    return plan, heuristic_plan, route, report
 
 
 def format_summary(s: dict) -> str:
@@ -230,6 +288,8 @@ def format_summary(s: dict) -> str:
             ["hover energy (J)", "", f"{s['hover_energy_j']:.0f}"]]
     lines = [f"{s['scenario']} ({s['coverage_mode']} coverage)",
              format_table(["", "heuristic", "final"], rows), ""]
+    if s.get("mission"):
+        lines += [format_mission(s["mission"]), ""]
     lines.append("stage seconds: " + ", ".join(f"{k} {v:.2f}" for k, v in s["stage_seconds"].items()))
     if s["verified"] is not None:
         lines.append(f"verification: {'collision-free' if s['verified'] else 'COLLIDES'}"

@@ -31,12 +31,13 @@ def slab_index(K: int) -> np.ndarray:
 
 
 class Slabs:
-    """Slab geometry of every segment of the closed tour through ``hover_points`` (M, 3)."""
+    """Slab geometry of every segment of the closed tour through ``hover_points`` (M, 3), or of the legs
+    ``hover_points[l] -> ends[l]`` when ``ends`` (L, 3) is given."""
 
-    def __init__(self, hover_points, K: int):
+    def __init__(self, hover_points, K: int, ends=None):
         q = np.asarray(hover_points, dtype=float)
         a = q[:, :2]
-        b = np.roll(q, -1, axis=0)[:, :2]
+        b = (np.roll(q, -1, axis=0) if ends is None else np.asarray(ends, dtype=float))[:, :2]
         d = b - a
         length = np.sqrt((d * d).sum(-1))
         self.active = length > _EPS                                   # (M,)

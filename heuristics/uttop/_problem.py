@@ -1,7 +1,9 @@
 """The UTTOP search problem: fixed hover points, K waypoints per segment, f3 (Eq. 16) plus a clearance penalty.
 
-Encoding (shared by every algorithm): a population ``X`` of shape ``(P, M, K, 3)``; ``X[p, j, k]`` is waypoint
-``w_j^{k+1}`` of segment j, which flies ``q_j -> w_j^1 .. w_j^K -> q_{j+1}`` (``q_{M+1} = q_1``).
+Encoding (shared by every algorithm): a population ``X`` of shape ``(P, L, K, 3)``; ``X[p, j, k]`` is waypoint
+``w_j^{k+1}`` of leg j, which flies ``a_j -> w_j^1 .. w_j^K -> b_j`` (``plan.leg_endpoints()``: for the closed
+tour ``a_j = q_j``, ``b_j = q_{j+1}``, ``q_{M+1} = q_1``, L = M; with a home the legs from and back to the
+take-off point count too).  ``RouteProblem.M`` is the number of legs L.
 
 With the hover points fixed, f3 is a sum of independent per-segment lengths, so :meth:`RouteProblem.evaluate`
 returns a ``(P, M)`` cost table; an algorithm's scalar fitness is its row sum.
@@ -150,14 +152,16 @@ class RouteProblem:
         self.scenario = sc
         self.terrain = sc.terrain
         self.Q = np.array(plan.hover_points, dtype=float)
-        self.M = self.Q.shape[0]
+        #: (L, 3) start and end point of every leg (the closed tour's segments, or the legs of the sorties)
+        self.A, self.B = (np.array(v, dtype=float) for v in plan.leg_endpoints())
+        self.M = self.A.shape[0]
         self.clearance_m = sc.clearance_m
         self.lo = np.array([sc.area_x_m[0], sc.area_y_m[0], sc.waypoint_z_box_m[0]])
         self.hi = np.array([sc.area_x_m[1], sc.area_y_m[1], sc.waypoint_z_box_m[1]])
         #: the altitude scale of the normal start's noise: Zmax (for heights above ground, the ceiling)
         self.altitude_scale_m = sc.altitude_max_m
         self._check_hover_points()
-        self.slabs = Slabs(self.Q, self.K)
+        self.slabs = Slabs(self.A, self.K, self.B)
         self.grid = _TerrainGrid(self.terrain, sc.area_x_m, sc.area_y_m, grid_spacing_m)
         kappa = self.terrain.curvature_bound()  # over the plane
         #: proven bound of (grid interpolation error + dip between two samples), m
@@ -188,8 +192,8 @@ class RouteProblem:
         return self.M, self.K, 3
 
     def straight_waypoints(self) -> np.ndarray:
-        """(M, K, 3): waypoint k of segment j at fraction k/(K+1) along q_j -> q_{j+1} (no noise)."""
-        return straight_waypoints(self.Q, self.K)
+        """(L, K, 3): waypoint k of leg j at fraction k/(K+1) along a_j -> b_j (no noise)."""
+        return straight_waypoints(self.A, self.K, self.B)
 
     def _clip_band(self, X):
         """Heights above ground: every waypoint's z into its band over the ground below it (C7), in place."""
@@ -221,8 +225,8 @@ class RouteProblem:
         """Per-segment ``(cost, length)`` tables of shape ``(P, M)`` for a population ``X`` ``(P, M, K, 3)``."""
         X = np.asarray(X, dtype=float)
         P, M, K = X.shape[:3]
-        a = np.broadcast_to(self.Q[None, :, None, :], (P, M, 1, 3))
-        b = np.broadcast_to(np.roll(self.Q, -1, axis=0)[None, :, None, :], (P, M, 1, 3))
+        a = np.broadcast_to(self.A[None, :, None, :], (P, M, 1, 3))
+        b = np.broadcast_to(self.B[None, :, None, :], (P, M, 1, 3))
         nodes = np.concatenate([a, X, b], axis=2)                       # (P, M, K+2, 3)
         d = nodes[:, :, 1:] - nodes[:, :, :-1]                           # (P, M, K+1, 3)
         piece_len = np.sqrt((d * d).sum(-1))

@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from wpcn_opt.core import CLEARANCE_CHECK_SPACING_M, sagitta_dip_m, segment_clearance_m
+from wpcn_opt.core._evaluate import leg_nodes
 from wpcn_opt.core._waypoints import climb_cruise_descend, cruise_altitude_m
 
 from ._errors import RouteNotFound
@@ -33,13 +34,10 @@ DEFAULT_REPAIR_BUFFER_M = 0.02
 _LIFT_ROUNDS = 60
 
 
-def _nodes(Q, W):
-    return np.concatenate([Q[:, None, :], W, np.roll(Q, -1, axis=0)[:, None, :]], axis=1)   # (M, K+2, 3)
-
-
-def route_clearance(terrain, Q, W, spacing_m=CLEARANCE_CHECK_SPACING_M) -> np.ndarray:
-    """(M, K+1) least ``z - Ob`` along every flown piece, sampled at most ``spacing_m`` apart."""
-    n = _nodes(Q, W)
+def route_clearance(terrain, Q, W, spacing_m=CLEARANCE_CHECK_SPACING_M, *, ends=None) -> np.ndarray:
+    """(L, K+1) least ``z - Ob`` along every flown piece of the legs ``Q[l] -> ends[l]`` (default: the closed
+    tour through the hover points ``Q``) through waypoints ``W``, sampled at most ``spacing_m`` apart."""
+    n = leg_nodes(Q, np.roll(Q, -1, axis=0) if ends is None else ends, W)
     return segment_clearance_m(terrain, n[:, :-1], n[:, 1:], spacing_m)
 
 
@@ -50,15 +48,15 @@ def _samples(terrain, a, b, spacing_m):
     return t, p[:, 2] - terrain.height(p[:, 0], p[:, 1])
 
 
-def _lift(terrain, Q, W, margin, target, zmax, spacing_m):
+def _lift(terrain, Q, B, W, margin, target, zmax, spacing_m):
     K = W.shape[1]
     for _ in range(_LIFT_ROUNDS):
-        cl = route_clearance(terrain, Q, W, spacing_m)
+        cl = route_clearance(terrain, Q, W, spacing_m, ends=B)
         bad = np.argwhere(cl < margin)        # margin: (M, K+1) threshold per piece
         if bad.size == 0:
             return W, cl
         moved = False
-        nodes = _nodes(Q, W)
+        nodes = leg_nodes(Q, B, W)
         for j, i in bad:
             t, c = _samples(terrain, nodes[j, i], nodes[j, i + 1], spacing_m)
             need = target - c
@@ -80,12 +78,12 @@ def _lift(terrain, Q, W, margin, target, zmax, spacing_m):
                     W[j, node - 1, 2] = new
         if not moved:
             break
-    return W, route_clearance(terrain, Q, W, spacing_m)
+    return W, route_clearance(terrain, Q, W, spacing_m, ends=B)
 
 
-def _cruise(terrain, Q, W, j, slabs, clearance, buffer, zmax, spacing_m):
+def _cruise(terrain, Q, B, W, j, slabs, clearance, buffer, zmax, spacing_m):
     K = W.shape[1]
-    a, b = Q[j], Q[(j + 1) % Q.shape[0]]
+    a, b = Q[j], B[j]
     z = float(cruise_altitude_m(terrain, a, b, above_m=clearance + buffer, spacing_m=spacing_m)[0])
     if K < 2 or z > zmax + 1e-9:
         return False
@@ -106,7 +104,7 @@ def finalize_route(problem, W, *, repair_buffer_m: float = DEFAULT_REPAIR_BUFFER
     Returns ``(W, report)`` with ``report`` = {"repaired_pieces", "stages", "min_clearance_m"}; raises
     ``RouteNotFound`` if some segment cannot be made to clear ``clearance_m``.
     """
-    terrain, Q = problem.terrain, problem.Q
+    terrain, Q, B = problem.terrain, problem.A, problem.B    # every leg's start and end
     clearance = problem.clearance_m
     zmax = problem.hi[2]
     W = np.array(W, dtype=float)
@@ -115,40 +113,40 @@ def finalize_route(problem, W, *, repair_buffer_m: float = DEFAULT_REPAIR_BUFFER
     # ask that much more, so that any other sampling of the route finds clearance_m too.  A piece that starts or
     # ends at a hover point with less room than that can only be held to clearance_m (its endpoint is exact).
     dip = sagitta_dip_m(terrain.curvature_bound(), spacing_m)
-    hover_c = Q[:, 2] - terrain.height(Q[:, 0], Q[:, 1])
+    start_c = Q[:, 2] - terrain.height(Q[:, 0], Q[:, 1])
+    end_c = B[:, 2] - terrain.height(B[:, 0], B[:, 1])
     thr = np.full((Q.shape[0], K + 1), clearance + dip)
-    thr[:, 0] = np.where(hover_c < clearance + dip, clearance, thr[:, 0])
-    thr[:, K] = np.where(np.roll(hover_c, -1) < clearance + dip, clearance, thr[:, K])
+    thr[:, 0] = np.where(start_c < clearance + dip, clearance, thr[:, 0])
+    thr[:, K] = np.where(end_c < clearance + dip, clearance, thr[:, K])
     target = clearance + dip + repair_buffer_m
-    cl = route_clearance(terrain, Q, W, spacing_m)
+    cl = route_clearance(terrain, Q, W, spacing_m, ends=B)
     report = {"repaired_pieces": int((cl < thr).sum()), "stages": [], "dip_allowance_m": dip}
     if (cl < thr).any():
         report["stages"].append("lift")
-        W, cl = _lift(terrain, Q, W, thr, target, zmax, spacing_m)
+        W, cl = _lift(terrain, Q, B, W, thr, target, zmax, spacing_m)
     bad_j = np.flatnonzero((cl < thr).any(1))
     if bad_j.size:
         report["stages"].append("vertical")
         for j in bad_j:
-            nxt = (j + 1) % Q.shape[0]
             if cl[j, 0] < thr[j, 0]:
                 W[j, 0, :2] = Q[j, :2]
                 W[j, 0, 2] = max(W[j, 0, 2], Q[j, 2])
             if cl[j, K] < thr[j, K]:
-                W[j, K - 1, :2] = Q[nxt, :2]
-                W[j, K - 1, 2] = max(W[j, K - 1, 2], Q[nxt, 2])
-        W, cl = _lift(terrain, Q, W, thr, target, zmax, spacing_m)
+                W[j, K - 1, :2] = B[j, :2]
+                W[j, K - 1, 2] = max(W[j, K - 1, 2], B[j, 2])
+        W, cl = _lift(terrain, Q, B, W, thr, target, zmax, spacing_m)
     bad_j = np.flatnonzero((cl < thr).any(1))
     if bad_j.size:
         report["stages"].append("cruise")
         for j in bad_j:
-            if not _cruise(terrain, Q, W, j, problem.slabs, clearance + dip, repair_buffer_m, zmax, spacing_m):
+            if not _cruise(terrain, Q, B, W, j, problem.slabs, clearance + dip, repair_buffer_m, zmax, spacing_m):
                 raise RouteNotFound(
-                    f"No collision-free route found for segment {j} (hover point {j} -> "
-                    f"{(j + 1) % Q.shape[0]}): its best route comes {float(cl[j].min()):.3g} m from the terrain, "
+                    f"No collision-free route found for segment {j} ({Q[j].round(1).tolist()} -> "
+                    f"{B[j].round(1).tolist()}): its best route comes {float(cl[j].min()):.3g} m from the terrain, "
                     f"below the clearance margin {clearance:g} m, and the terrain under the straight line is "
                     f"higher than Zmax - clearance_m = {zmax - clearance:g} m or K < 2.",
                     segment=int(j), clearance_m=float(cl[j].min()))
-        cl = route_clearance(terrain, Q, W, spacing_m)
+        cl = route_clearance(terrain, Q, W, spacing_m, ends=B)
     worst = np.unravel_index(int(np.argmin(cl - thr)), cl.shape)
     if cl[worst] < thr[worst]:
         j = int(worst[0])

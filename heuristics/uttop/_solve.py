@@ -11,7 +11,7 @@ from wpcn_opt.core import Plan, ValidationError, tour_length_m
 from wpcn_opt.core._budget import PAPER_ITERATIONS, PAPER_POP_SIZE, PAPER_WAYPOINTS_PER_SEGMENT
 from wpcn_opt.core._errors import format_value
 from wpcn_opt.core._registry import Registry
-from wpcn_opt.core._tour import ORDER_METHODS, order_tour, tour_length
+from wpcn_opt.core._tour import ORDER_METHODS, order_mission, straight_length_m
 from wpcn_opt.core._validation import check_array, check_bool, check_choice, check_int
 
 from ._algorithm import INITS, RouteAlgorithm
@@ -139,15 +139,15 @@ def solve_route(plan: Plan, *, K: int = PAPER_WAYPOINTS_PER_SEGMENT, algorithm: 
         raise ValidationError(f"The 'problem_options' parameter of {_OWNER} must be a dict. "
                               f"Got {type(problem_options).__name__} instead.")
 
-    perm = order_tour(plan.hover_points, order, time_limit_s=time_limit_s)
+    perm = order_mission(plan.hover_points, order, time_limit_s=time_limit_s, **plan.legs)
     base = _reordered(plan, perm)
     problem = RouteProblem(base, K, **(problem_options or {}))
     outcome = alg.solve(problem, seed, progress=progress)
     W, repair = finalize_route(problem, outcome.best_x)
-    f3 = float(tour_length_m(base.hover_points, W))
+    f3 = float(tour_length_m(base.hover_points, W, **base.legs))
     seconds = time.perf_counter() - t0
-    straight = tour_length(base.hover_points)
-    straight_as_is = tour_length(plan.hover_points)
+    straight = straight_length_m(base.hover_points, **base.legs)
+    straight_as_is = straight_length_m(plan.hover_points, **plan.legs)
     identity = bool(np.array_equal(perm, np.arange(perm.size)))
     f3_as_is = f3 if identity else None
     if f3_as_is is None and report_as_is:

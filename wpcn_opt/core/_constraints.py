@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._evaluate import CLEARANCE_CHECK_SPACING_M, CLEARANCE_TOLERANCE_M, flown_segments, segment_clearance_m
+from ._evaluate import CLEARANCE_CHECK_SPACING_M, CLEARANCE_TOLERANCE_M, segment_clearance_m
 
 __all__ = ["constraint_report", "HOVER_CONSTRAINTS", "ROUTE_CONSTRAINTS"]
 
@@ -66,7 +66,7 @@ class _UpsideDown:
 
 def ceiling_headroom_m(plan, spacing_m: float = CLEARANCE_CHECK_SPACING_M):
     """A proven lower bound of ``Zmax - (z - Ob)`` along each flown piece (heights above ground), m."""
-    a, b = flown_segments(plan.hover_points, plan.waypoints)
+    a, b = plan.flown_segments()
     flip = np.array([1.0, 1.0, -1.0])
     return segment_clearance_m(_UpsideDown(plan.scenario.terrain, plan.scenario.altitude_max_m), a * flip, b * flip,
                                spacing_m)

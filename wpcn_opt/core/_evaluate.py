@@ -32,6 +32,7 @@ from ._terrain import sagitta_dip_m
 from ._validation import check_choice
 
 __all__ = ["COVERAGE_MODES", "HoverEvaluation", "PairTable", "evaluate_hover", "tour_nodes", "tour_length_m",
+           "leg_stations", "leg_endpoints", "leg_nodes",
            "segment_clearance_m", "flown_segments", "CLEARANCE_CHECK_SPACING_M", "CLEARANCE_TOLERANCE_M",
            "MAX_CLEARANCE_SAMPLES"]
 
@@ -168,15 +169,74 @@ def tour_nodes(hover_points, waypoints) -> np.ndarray:
     return nodes.reshape(*nodes.shape[:-3], -1, 3)
 
 
-def flown_segments(hover_points, waypoints) -> tuple[np.ndarray, np.ndarray]:
-    """Start and end points of every straight piece of the closed tour, each ``(..., M * (K + 1), 3)``."""
-    nodes = tour_nodes(hover_points, waypoints)
-    return nodes, np.roll(nodes, -1, axis=-2)
+def leg_stations(n_hover_points: int, sortie_sizes=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The legs of a flown mission as ``(start, end, next_leg)``, each ``(L,)``.
+
+    Stations are the hover points ``0..M-1`` in flight order and, for a mission with a home, the take-off point
+    ``M`` above it.  Without sorties (``sortie_sizes=None``) the legs are the paper's closed tour, ``L = M``:
+    leg j flies q_j -> q_{j+1}, the last back to q_1.  With sorties (hover-point counts in flight order, summing
+    to M) a sortie of m hover points has m + 1 legs: take-off point -> its first hover point, ..., its last
+    hover point -> take-off point; ``L = M + S``.  ``next_leg[l]`` is the leg flown after leg l in the same
+    closed loop (the loop of one sortie, or the closed tour), so leg l's end is ``start[next_leg[l]]``."""
+    m = int(n_hover_points)
+    if sortie_sizes is None:
+        start = np.arange(m)
+        return start, np.roll(start, -1), np.roll(start, -1)
+    start, end, nxt = [], [], []
+    first = 0
+    for size in sortie_sizes:
+        hp = list(range(first, first + int(size)))
+        base = len(start)
+        start += [m] + hp
+        end += hp + [m]
+        nxt += list(range(base + 1, base + len(hp) + 1)) + [base]
+        first += int(size)
+    return np.array(start, dtype=np.intp), np.array(end, dtype=np.intp), np.array(nxt, dtype=np.intp)
 
 
-def tour_length_m(hover_points, waypoints) -> np.ndarray:
-    """f3 of Eq. 16 for the closed tour (q_{M+1} = q_1): the summed length of every flown piece."""
-    a, b = flown_segments(hover_points, waypoints)
+def leg_endpoints(hover_points, takeoff_m=None, sortie_sizes=None) -> tuple[np.ndarray, np.ndarray]:
+    """Start and end point of every leg (``leg_stations``), each ``(..., L, 3)``; leading axes of
+    ``hover_points`` ``(..., M, 3)`` are kept.  ``takeoff_m`` (3,): the take-off point of a mission with a home
+    (then ``sortie_sizes`` defaults to one sortie of every hover point); None: the closed tour."""
+    q = np.asarray(hover_points, dtype=float)
+    m = q.shape[-2]
+    if takeoff_m is None:
+        return q, np.roll(q, -1, axis=-2)
+    sizes = (m,) if sortie_sizes is None else sortie_sizes
+    t = np.broadcast_to(np.asarray(takeoff_m, dtype=float), q.shape[:-2] + (1, 3))
+    stations = np.concatenate([q, t], axis=-2)
+    start, end, _ = leg_stations(m, sizes)
+    return stations[..., start, :], stations[..., end, :]
+
+
+def leg_nodes(starts, ends, waypoints) -> np.ndarray:
+    """(..., L, K + 2, 3): every leg's start, its K waypoints and its end; leading axes broadcast."""
+    a = np.asarray(starts, dtype=float)
+    b = np.asarray(ends, dtype=float)
+    w = np.asarray(waypoints, dtype=float)
+    lead = np.broadcast_shapes(a.shape[:-2], w.shape[:-3])
+    a = np.broadcast_to(a, lead + a.shape[-2:])
+    b = np.broadcast_to(b, lead + b.shape[-2:])
+    w = np.broadcast_to(w, lead + w.shape[-3:])
+    return np.concatenate([a[..., None, :], w, b[..., None, :]], axis=-2)
+
+
+def flown_segments(hover_points, waypoints, takeoff_m=None, sortie_sizes=None) -> tuple[np.ndarray, np.ndarray]:
+    """Start and end points of every straight piece flown, each ``(..., L * (K + 1), 3)`` in flight order: the
+    legs of ``leg_endpoints`` (the closed tour when ``takeoff_m`` is None) through their waypoints
+    ``(..., L, K, 3)``.  The vertical take-off climb and landing descent are not pieces (``core._mission``)."""
+    if takeoff_m is None:
+        nodes = tour_nodes(hover_points, waypoints)
+        return nodes, np.roll(nodes, -1, axis=-2)
+    nodes = leg_nodes(*leg_endpoints(hover_points, takeoff_m, sortie_sizes), waypoints)
+    shape = nodes.shape[:-3] + (-1, 3)
+    return nodes[..., :-1, :].reshape(shape), nodes[..., 1:, :].reshape(shape)
+
+
+def tour_length_m(hover_points, waypoints, takeoff_m=None, sortie_sizes=None) -> np.ndarray:
+    """f3 of Eq. 16: the summed length of every flown piece (``flown_segments``); for the closed tour
+    q_{M+1} = q_1, with a home every leg from and back to the take-off point counts."""
+    a, b = flown_segments(hover_points, waypoints, takeoff_m, sortie_sizes)
     return np.sqrt(((b - a) ** 2).sum(-1)).sum(-1)
 
 

@@ -103,8 +103,9 @@ def check_keys(data, allowed, where: str, *, required=()) -> dict:
     return data
 
 
-def check_header(data, *, format: str, version: int, what: str, noun: str, required=()) -> dict:
-    """Check that ``data`` is a JSON object of file format ``format`` at ``version`` holding the ``required`` keys.
+def check_header(data, *, format: str, version, what: str, noun: str, required=()) -> dict:
+    """Check that ``data`` is a JSON object of file format ``format`` at ``version`` (an int, or a tuple of the
+    versions read) holding the ``required`` keys.
 
     ``what`` names the reader in messages (``"Scenario"``), ``noun`` the kind of file (``"scenario"``).  Returns
     ``data``; a wrong type, format or version, or a missing key raises ``ValidationError``.
@@ -114,8 +115,9 @@ def check_header(data, *, format: str, version: int, what: str, noun: str, requi
     if data.get("format") != format:
         raise ValidationError(f"The 'format' field of {what} must be {format!r}. "
                               f"Got {format_value(data.get('format'))} instead.")
-    if isinstance(data.get("version"), bool) or data.get("version") != version:   # true == 1 in Python
-        raise ValidationError(f"The 'version' field of {what} must be {version}. "
+    versions = version if isinstance(version, tuple) else (version,)
+    if isinstance(data.get("version"), bool) or data.get("version") not in versions:   # true == 1 in Python
+        raise ValidationError(f"The 'version' field of {what} must be {' or '.join(map(str, versions))}. "
                               f"Got {format_value(data.get('version'))} instead.")
     for key in required:
         if key not in data:

@@ -7,7 +7,9 @@ At each :class:`HoverStop` the UAV holds at ``path_m[path_index]`` for ``hold_s`
 This is the one view every consumer of a flown mission reads (export, report, viewer, energy checks); the
 plan decides what its sorties are.  A plan without a home (the paper's closed tour) is one sortie that takes
 off from and lands on the ground below its first hover point, so its climb and descent are vertical and the
-tour itself is the paper's.
+tour itself is the paper's.  A plan with a home (``scenario.home_xy_m``) has one sortie per entry of
+``plan.sortie_sizes``: the climb from home to the take-off point above it (``scenario.takeoff_height_m``), the
+legs through the sortie's hover points and back to the take-off point, and the descent.
 """
 
 from __future__ import annotations
@@ -16,9 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._params import J_PER_WH
 from ._physics import hover_power_w, propulsion_power_w
 
-__all__ = ["HoverStop", "Sortie", "closed_tour_sortie"]
+__all__ = ["HoverStop", "Sortie", "closed_tour_sortie", "home_sorties", "mission_summary", "format_mission"]
 
 
 @dataclass(frozen=True)
@@ -42,6 +45,7 @@ class Sortie:
     path_m: np.ndarray            #: (P, 3) vertices flown between the climb and the descent, m
     stops: tuple[HoverStop, ...]  #: the holds, in flight order
     speed_mps: float              #: cruise speed of the flight legs
+    index: int = 0                #: position of this sortie in the mission (0-based)
 
     @property
     def climb_m(self) -> float:
@@ -79,21 +83,90 @@ class Sortie:
         hover = hover_power_w(uav) * self.hover_time_s
         return {"flight_j": flight, "hover_j": hover, "total_j": flight + hover}
 
+    def energy_wh(self, uav) -> float:
+        """Total energy of this sortie (``energy_j``), Wh."""
+        return self.energy_j(uav)["total_j"] / J_PER_WH
+
+
+def _stops(plan, rows, path_index) -> tuple[HoverStop, ...]:
+    """The holds at hover points ``rows`` (flight order), each at vertex ``path_index[i]`` of its sortie."""
+    ev = plan.evaluation
+    served = plan.served_by()
+    return tuple(HoverStop(hover_index=int(j), path_index=int(p), hold_s=float(ev.hover_time_s[0, j]),
+                           charging_s=float(ev.charging_time_s[0, j]), upload_s=float(ev.data_time_s[0, j]),
+                           charging_power_w=float(plan.charging_power_w[j]),
+                           devices=tuple(int(i) for i in np.flatnonzero(served == j)))
+                 for j, p in zip(rows, path_index))
+
 
 def closed_tour_sortie(plan) -> Sortie:
     """The paper's closed tour as one sortie: home is the ground below the first hover point."""
     sc = plan.scenario
-    ev = plan.evaluation
     k = plan.n_waypoints
-    served = plan.served_by()
     m = sc.n_hover_points
     nodes = np.concatenate([plan.hover_points[:, None, :], plan.waypoints], axis=1).reshape(-1, 3)
     path = np.concatenate([nodes, plan.hover_points[:1]], axis=0)
     q0 = plan.hover_points[0]
     home = np.array([q0[0], q0[1], float(sc.terrain.height(q0[:1], q0[1:2])[0])])
-    stops = tuple(HoverStop(hover_index=j, path_index=j * (k + 1), hold_s=float(ev.hover_time_s[0, j]),
-                            charging_s=float(ev.charging_time_s[0, j]), upload_s=float(ev.data_time_s[0, j]),
-                            charging_power_w=float(plan.charging_power_w[j]),
-                            devices=tuple(int(i) for i in np.flatnonzero(served == j)))
-                  for j in range(m))
+    stops = _stops(plan, range(m), [j * (k + 1) for j in range(m)])
     return Sortie(home_m=home, path_m=path, stops=stops, speed_mps=float(sc.uav.speed_mps))
+
+
+def home_sorties(plan) -> tuple[Sortie, ...]:
+    """One sortie per ``plan.sortie_sizes``: take-off point, the legs' waypoints and hover points, back to the
+    take-off point (legs in the order of ``leg_stations``)."""
+    sc = plan.scenario
+    k = plan.n_waypoints
+    starts, _ = plan.leg_endpoints()
+    takeoff = sc.takeoff_point_m
+    out, leg = [], 0
+    for s, rows in enumerate(plan.sortie_hover_indices()):
+        n_legs = rows.size + 1
+        nodes = np.concatenate([starts[leg:leg + n_legs, None, :], plan.waypoints[leg:leg + n_legs]], axis=1)
+        path = np.concatenate([nodes.reshape(-1, 3), takeoff[None]], axis=0)
+        stops = _stops(plan, rows, [(i + 1) * (k + 1) for i in range(rows.size)])
+        out.append(Sortie(home_m=sc.home_m, path_m=path, stops=stops, speed_mps=float(sc.uav.speed_mps), index=s))
+        leg += n_legs
+    return tuple(out)
+
+
+def mission_summary(plan) -> dict:
+    """Time and energy of every sortie against the battery, and the mission's totals (``evaluate`` prints it).
+
+    ``budget_wh`` is what one sortie may use (battery less reserve); ``battery_swaps`` is sorties - 1."""
+    uav = plan.scenario.uav
+    budget_wh = uav.usable_energy_j / J_PER_WH
+    rows = []
+    for s in plan.sorties:
+        e = s.energy_j(uav)
+        rows.append({"index": s.index, "hover_points": [st.hover_index for st in s.stops],
+                     "flight_length_m": s.flight_length_m, "flight_time_s": s.flight_time_s,
+                     "hover_time_s": s.hover_time_s, "mission_time_s": s.mission_time_s,
+                     "flight_wh": e["flight_j"] / J_PER_WH, "hover_wh": e["hover_j"] / J_PER_WH,
+                     "energy_wh": e["total_j"] / J_PER_WH, "within_budget": e["total_j"] / J_PER_WH <= budget_wh})
+    return {"home": plan.scenario.has_home, "speed_mps": float(uav.speed_mps), "battery_wh": uav.battery_wh,
+            "battery_reserve": uav.battery_reserve, "budget_wh": budget_wh, "sorties": rows,
+            "battery_swaps": len(rows) - 1,
+            "flight_time_s": sum(r["flight_time_s"] for r in rows),
+            "hover_time_s": sum(r["hover_time_s"] for r in rows),
+            "mission_time_s": sum(r["mission_time_s"] for r in rows),
+            "energy_wh": sum(r["energy_wh"] for r in rows),
+            "within_budget": all(r["within_budget"] for r in rows)}
+
+
+def format_mission(summary: dict) -> str:
+    """``mission_summary`` as the table ``wpcn-opt evaluate`` and ``plan`` print."""
+    from ._text import format_table
+    rows = [[str(r["index"] + 1), str(len(r["hover_points"])), f"{r['flight_length_m']:.0f}",
+             f"{r['flight_time_s'] / 60:.1f}", f"{r['hover_time_s'] / 60:.1f}", f"{r['mission_time_s'] / 60:.1f}",
+             f"{r['energy_wh']:.1f} / {summary['budget_wh']:.1f}", "yes" if r["within_budget"] else "NO"]
+            for r in summary["sorties"]]
+    head = (f"mission at {summary['speed_mps']:.2f} m/s, battery {summary['battery_wh']:g} Wh with "
+            f"{100 * summary['battery_reserve']:g}% reserve: {len(rows)} sortie(s), {summary['battery_swaps']} "
+            f"battery swap(s), {summary['mission_time_s'] / 60:.1f} min, {summary['energy_wh']:.1f} Wh")
+    lines = [head, format_table(["sortie", "hover points", "flight m", "flight min", "hover min", "total min",
+                                 "energy Wh / budget", "fits"], rows)]
+    if not summary["within_budget"]:
+        lines.append("the mission does not fit the battery" + ("" if summary["home"] else
+                                                              ": give it a home (--home X,Y) to split it into sorties"))
+    return "\n".join(lines)

@@ -29,6 +29,9 @@ rotor_solidity             0.05         same
 rotor_disc_area_m2         0.503 m^2    same
 mass_kg                    2.04 kg      same (aircraft weight W = 20 N)
 speed_mps                  10.21 m/s    the minimum-power speed of this model (paper, Discussion A)
+battery_wh                 89.2 Wh      not stated; the battery of a 1.4 kg-class quadcopter (DJI Phantom 4
+                                        Pro, 89.2 Wh), under the 100 Wh limit of air transport (docs/model.md)
+battery_reserve            0.2          not stated; the 20% charge a LiPo pack keeps at landing (docs/model.md)
 =========================  ===========  ===========================================================
 """
 
@@ -37,12 +40,21 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, fields
 
 from ._jsonio import check_keys
+from ._registry import real
 from ._validation import check_interval, check_real
 
-__all__ = ["RadioParams", "PowerBounds", "UAVParams", "GRAVITY_MPS2"]
+__all__ = ["RadioParams", "PowerBounds", "UAVParams", "GRAVITY_MPS2", "BATTERY_WH", "BATTERY_RESERVE",
+           "J_PER_WH"]
 
 #: standard gravity, used by the potential-energy term of Eq. 11
 GRAVITY_MPS2 = 9.80665
+#: joules in a watt-hour
+J_PER_WH = 3600.0
+#: the battery's energy, Wh: default and range (``UAVParams.battery_wh``, ``PipelineConfig``, ``--battery-wh``;
+#: default: the 89.2 Wh pack of a DJI Phantom 4 Pro, docs/model.md)
+BATTERY_WH = real(89.2, 0.0, 10_000.0, lo_open=True)
+#: the fraction of the battery kept in reserve at landing: default and range (docs/model.md)
+BATTERY_RESERVE = real(0.2, 0.0, 1.0, hi_open=True)
 
 
 def _from_mapping(cls, data, owner):
@@ -124,6 +136,8 @@ class UAVParams:
     """Rotary-wing propulsion constants (Eq. 9 with the corrected induced term), mass and cruise speed.
 
     ``speed_mps=None`` means the minimum-power speed of these constants (10.21 m/s for the defaults).
+    ``battery_wh`` and ``battery_reserve``: the battery and the fraction of it kept at landing; a sortie may use
+    ``usable_energy_j`` = battery x (1 - reserve).
     """
 
     speed_mps: float | None = None
@@ -136,18 +150,29 @@ class UAVParams:
     air_density_kg_m3: float = 1.225
     rotor_solidity: float = 0.05
     rotor_disc_area_m2: float = 0.503
+    battery_wh: float = BATTERY_WH.default
+    battery_reserve: float = BATTERY_RESERVE.default
 
     def __post_init__(self):
         pos = dict(lo=0.0, lo_open=True, owner="uav")
+        object.__setattr__(self, "battery_wh", BATTERY_WH.check(self.battery_wh, "battery_wh", "uav"))
+        object.__setattr__(self, "battery_reserve",
+                           BATTERY_RESERVE.check(self.battery_reserve, "battery_reserve", "uav"))
         for f in fields(self):
-            if f.name == "speed_mps":
+            if f.name in ("speed_mps", "battery_wh", "battery_reserve"):
                 continue
             object.__setattr__(self, f.name, check_real(getattr(self, f.name), f.name, **pos))
         if self.speed_mps is None:
             from ._physics import minimum_power_speed
             object.__setattr__(self, "speed_mps", minimum_power_speed(self))
         else:
-            object.__setattr__(self, "speed_mps", check_real(self.speed_mps, "speed_mps", hi=200.0, **pos))
+            from ._physics import MAX_SPEED_MPS
+            object.__setattr__(self, "speed_mps", check_real(self.speed_mps, "speed_mps", hi=MAX_SPEED_MPS, **pos))
+
+    @property
+    def usable_energy_j(self) -> float:
+        """What one sortie may use: the battery less its reserve, J."""
+        return self.battery_wh * J_PER_WH * (1.0 - self.battery_reserve)
 
     def to_dict(self) -> dict:
         return asdict(self)

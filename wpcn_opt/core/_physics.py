@@ -18,6 +18,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from ._params import GRAVITY_MPS2, RadioParams, UAVParams
+from ._validation import check_choice, check_real
 
 __all__ = [
     "squared_distance_m2",
@@ -38,6 +39,10 @@ __all__ = [
     "propulsion_power_w",
     "hover_power_w",
     "minimum_power_speed",
+    "maximum_range_speed",
+    "SPEED_CHOICES",
+    "check_speed",
+    "cruise_speed_mps",
     "route_energy_j",
 ]
 
@@ -211,6 +216,37 @@ def minimum_power_speed(uav: UAVParams) -> float:
     res = minimize_scalar(lambda v: float(propulsion_power_w(v, uav)), bounds=(0.0, 60.0), method="bounded",
                           options={"xatol": 1e-8})
     return float(res.x)
+
+
+def maximum_range_speed(uav: UAVParams) -> float:
+    """The speed that minimises the energy per metre P(V) / V (about 18.3 m/s with the default constants): the
+    cruise speed that flies a given route on the least energy."""
+    res = minimize_scalar(lambda v: float(propulsion_power_w(v, uav)) / v, bounds=(0.1, 60.0), method="bounded",
+                          options={"xatol": 1e-8})
+    return float(res.x)
+
+
+#: named cruise speeds: the paper's minimum-power speed and the maximum-range speed of the same model
+SPEED_CHOICES = ("min-power", "max-range")
+#: the fastest cruise speed accepted, m/s (the ``uav.speed_mps`` bound)
+MAX_SPEED_MPS = 200.0
+
+
+def check_speed(value, name: str = "speed", *, owner: str | None = None):
+    """A cruise speed as given: one of ``SPEED_CHOICES`` or a number of m/s in (0, ``MAX_SPEED_MPS``]."""
+    if isinstance(value, str):
+        return check_choice(value, name, SPEED_CHOICES, owner=owner, noun="field")
+    return check_real(value, name, owner=owner, lo=0.0, lo_open=True, hi=MAX_SPEED_MPS, noun="field")
+
+
+def cruise_speed_mps(value, uav: UAVParams) -> float:
+    """The cruise speed ``value`` (``check_speed``) of ``uav`` in m/s."""
+    value = check_speed(value)
+    if value == "min-power":
+        return minimum_power_speed(uav)
+    if value == "max-range":
+        return maximum_range_speed(uav)
+    return float(value)
 
 
 def route_energy_j(flight_length_m: float, hover_time_s: float, uav: UAVParams,

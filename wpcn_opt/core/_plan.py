@@ -16,6 +16,7 @@ from ._evaluate import (
     HoverEvaluation,
     evaluate_hover,
     flown_segments,
+    leg_endpoints,
     segment_clearance_m,
     tour_length_m,
 )
@@ -27,10 +28,13 @@ from ._validation import check_array, check_choice, check_real
 __all__ = ["Plan", "Objectives", "PLAN_FORMAT", "PLAN_VERSION"]
 
 PLAN_FORMAT = "wpcn-plan"
-PLAN_VERSION = 1
+#: version 2 adds ``sortie_sizes`` and, for a scenario with a home, waypoints per leg (docs/formats.md); version-1
+#: files (no home, the closed tour) are read too
+PLAN_VERSION = 2
+_READ_VERSIONS = (1, 2)
 #: the keys of a plan file (docs/formats.md)
 PLAN_KEYS = ("format", "version", "scenario", "coverage_mode", "hover_points", "charging_power_w", "device_power_w",
-             "waypoints", "objectives", "provenance")
+             "waypoints", "sortie_sizes", "objectives", "provenance")
 _ATOL = 1e-9  # bound checks tolerate rounding of values written by other tools
 
 
@@ -38,7 +42,7 @@ _ATOL = 1e-9  # bound checks tolerate rounding of values written by other tools
 class Objectives:
     f1: float  #: covered devices (Eq. 12)
     f2: float  #: time-efficiency objective, s (Eq. 15)
-    f3: float  #: closed tour length, m (Eq. 16)
+    f3: float  #: flown length of every leg (the closed tour, or the legs from and back to home), m (Eq. 16)
 
     def to_dict(self) -> dict:
         return {"f1": self.f1, "f2": self.f2, "f3": self.f3}
@@ -54,6 +58,23 @@ def _bounded(arr, name, lo, hi):
                               f"Got {format_value(arr[idx])} at index {list(idx)} instead.")
 
 
+def _sortie_sizes(sizes, scenario, m) -> tuple | None:
+    """``sortie_sizes`` checked: None without a home; with one, positive counts summing to M (default (M,))."""
+    if not scenario.has_home:
+        if sizes is not None:
+            raise ValidationError("The 'sortie_sizes' field of Plan needs a scenario with a home. "
+                                  f"Got {format_value(sizes)} for a scenario without one.")
+        return None
+    if sizes is None:
+        return (m,)
+    if isinstance(sizes, (str, bytes)) or not hasattr(sizes, "__len__") or not sizes or any(
+            isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1 for v in sizes) \
+            or sum(int(v) for v in sizes) != m:
+        raise ValidationError(f"The 'sortie_sizes' field of Plan must be a list of positive ints summing to the "
+                              f"{m} hover points. Got {format_value(sizes)} instead.")
+    return tuple(int(v) for v in sizes)
+
+
 @dataclass(frozen=True, eq=False)
 class Plan:
     """An immutable mission plan.
@@ -61,8 +82,13 @@ class Plan:
     - ``hover_points``: ``(M, 3)`` in m, in visiting order;
     - ``charging_power_w``: ``(M,)`` UAV charging power at each hover point, W;
     - ``device_power_w``: ``(N,)`` transmit power of every device, W (ignored for uncovered devices);
-    - ``waypoints``: ``(M, K, 3)`` in m; segment j flies from hover j through its K waypoints to hover j+1, the
-      last one back to the first.  ``K = 0`` is the straight-line tour.
+    - ``waypoints``: ``(L, K, 3)`` in m, K waypoints per leg (``core._evaluate.leg_stations``).  Without a home
+      ``L = M``: leg j flies from hover j through its K waypoints to hover j+1, the last one back to the first.
+      With a home (``scenario.home_xy_m``) each sortie of m hover points has m + 1 legs, from the take-off point
+      above home to its first hover point, ..., from its last back to the take-off point: ``L = M + S``.
+      ``K = 0`` is the straight-line tour;
+    - ``sortie_sizes``: with a home, the number of hover points of each sortie in flight order (default: one
+      sortie of all of them); without a home, None.
 
     Objectives, per-hover-point times and the constraint report are derived on demand.  Stages return new plans
     (``plan.replace(...)``).
@@ -75,6 +101,7 @@ class Plan:
     waypoints: np.ndarray | None = None
     coverage_mode: str = "distinct"
     provenance: dict = field(default_factory=dict)
+    sortie_sizes: tuple | None = None
 
     def __post_init__(self):
         s = object.__setattr__
@@ -84,8 +111,10 @@ class Plan:
         m, n = sc.n_hover_points, sc.n_devices
         check_choice(self.coverage_mode, "coverage_mode", COVERAGE_MODES, owner="Plan")
         q = check_array(self.hover_points, "hover_points", owner="Plan", shape=(m, 3))
-        w = np.zeros((m, 0, 3)) if self.waypoints is None else self.waypoints
-        w = check_array(w, "waypoints", owner="Plan", shape=(m, None, 3))
+        sizes = _sortie_sizes(self.sortie_sizes, sc, m)
+        n_legs = m if sizes is None else m + len(sizes)
+        w = np.zeros((n_legs, 0, 3)) if self.waypoints is None else self.waypoints
+        w = check_array(w, "waypoints", owner="Plan", shape=(n_legs, None, 3))
         pc = check_array(self.charging_power_w, "charging_power_w", owner="Plan", shape=(m,))
         pt = check_array(self.device_power_w, "device_power_w", owner="Plan", shape=(n,))
         _bounded(q[:, 0], "hover_points[:, 0] (x)", *sc.area_x_m)
@@ -108,12 +137,37 @@ class Plan:
         s(self, "charging_power_w", pc)
         s(self, "device_power_w", pt)
         s(self, "provenance", prov)
+        s(self, "sortie_sizes", sizes)
 
     # ------------------------------------------------------------------ derived
     @property
     def n_waypoints(self) -> int:
         """K, waypoints per segment."""
         return int(self.waypoints.shape[1])
+
+    @property
+    def n_legs(self) -> int:
+        """L, the legs flown: M for the closed tour, M + S with a home."""
+        return int(self.waypoints.shape[0])
+
+    @property
+    def legs(self) -> dict:
+        """The leg layout (``takeoff_m``, ``sortie_sizes``) that ``flown_segments``, ``tour_length_m`` and
+        ``leg_endpoints`` of the core take."""
+        return {"takeoff_m": self.scenario.takeoff_point_m, "sortie_sizes": self.sortie_sizes}
+
+    def leg_endpoints(self) -> tuple[np.ndarray, np.ndarray]:
+        """(L, 3) start and (L, 3) end point of every leg."""
+        return leg_endpoints(self.hover_points, **self.legs)
+
+    def flown_segments(self) -> tuple[np.ndarray, np.ndarray]:
+        """(L * (K + 1), 3) start and end point of every straight piece, in flight order."""
+        return flown_segments(self.hover_points, self.waypoints, **self.legs)
+
+    def sortie_hover_indices(self) -> list[np.ndarray]:
+        """The hover points (rows of ``hover_points``) of each sortie in flight order."""
+        bounds = np.cumsum((0,) + (self.sortie_sizes or (self.scenario.n_hover_points,)))
+        return [np.arange(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
 
     @cached_property
     def evaluation(self) -> HoverEvaluation:
@@ -125,17 +179,24 @@ class Plan:
     def objectives(self) -> Objectives:
         ev = self.evaluation
         return Objectives(f1=float(ev.f1[0]), f2=float(ev.f2[0]),
-                          f3=float(tour_length_m(self.hover_points, self.waypoints)))
+                          f3=float(tour_length_m(self.hover_points, self.waypoints, **self.legs)))
 
     def energy(self) -> dict:
-        """Flight and hover energy in J (Eq. 11 at the scenario's cruise speed)."""
-        return route_energy_j(self.objectives.f3, float(self.evaluation.hover_time_s.sum()), self.scenario.uav)
+        """Flight and hover energy in J (Eq. 11 at the scenario's cruise speed): of the closed tour (f3) without
+        a home; with a home, of every sortie, its take-off climb and landing descent included."""
+        if not self.scenario.has_home:
+            return route_energy_j(self.objectives.f3, float(self.evaluation.hover_time_s.sum()), self.scenario.uav)
+        parts = [s.energy_j(self.scenario.uav) for s in self.sorties]
+        out = {k: float(sum(p[k] for p in parts)) for k in ("flight_j", "hover_j", "total_j")}
+        return {**out, "potential_j": 0.0}
 
     @cached_property
     def sorties(self) -> tuple:
         """The flights from home to home (``core._mission.Sortie``): for a plan without a home, the closed tour
-        as one sortie from the ground below its first hover point."""
-        from ._mission import closed_tour_sortie
+        as one sortie from the ground below its first hover point; with a home, one per ``sortie_sizes``."""
+        from ._mission import closed_tour_sortie, home_sorties
+        if self.scenario.has_home:
+            return home_sorties(self)
         return (closed_tour_sortie(self),)
 
     def served_by(self) -> np.ndarray:
@@ -146,8 +207,8 @@ class Plan:
         return out
 
     def segment_clearance_m(self, spacing_m: float = CLEARANCE_CHECK_SPACING_M) -> np.ndarray:
-        """Least height above terrain of each flown piece, ``(M * (K + 1),)`` in tour order."""
-        a, b = flown_segments(self.hover_points, self.waypoints)
+        """Least height above terrain of each flown piece, ``(L * (K + 1),)`` in flight order."""
+        a, b = self.flown_segments()
         return segment_clearance_m(self.scenario.terrain, a, b, spacing_m)
 
     def constraint_report(self, spacing_m: float = CLEARANCE_CHECK_SPACING_M) -> dict:
@@ -164,7 +225,9 @@ class Plan:
             "format": PLAN_FORMAT, "version": PLAN_VERSION, "scenario": self.scenario.to_dict(),
             "coverage_mode": self.coverage_mode, "hover_points": self.hover_points.tolist(),
             "charging_power_w": self.charging_power_w.tolist(), "device_power_w": self.device_power_w.tolist(),
-            "waypoints": self.waypoints.tolist(), "objectives": self.objectives.to_dict(),
+            "waypoints": self.waypoints.tolist(),
+            "sortie_sizes": None if self.sortie_sizes is None else list(self.sortie_sizes),
+            "objectives": self.objectives.to_dict(),
             "provenance": self.provenance,
         }
 
@@ -172,8 +235,10 @@ class Plan:
     def from_dict(cls, data) -> Plan:
         """Parse and validate a plan JSON object.  Stored objectives are checked to be numbers; the plan's
         objectives are always recomputed from its geometry and powers."""
-        check_header(data, format=PLAN_FORMAT, version=PLAN_VERSION, what="Plan", noun="plan",
+        check_header(data, format=PLAN_FORMAT, version=_READ_VERSIONS, what="Plan", noun="plan",
                      required=("scenario", "hover_points", "charging_power_w", "device_power_w"))
+        if data["version"] == 1 and "sortie_sizes" in data:
+            raise ValidationError("The 'sortie_sizes' field of Plan needs version 2. Got version 1.")
         check_keys(data, PLAN_KEYS, "A plan")
         objectives = data.get("objectives", {})
         check_keys(objectives, ("f1", "f2", "f3"), "The 'objectives' field of Plan")
@@ -184,7 +249,7 @@ class Plan:
         return cls(scenario=Scenario.from_dict(data["scenario"]), hover_points=data["hover_points"],
                    charging_power_w=data["charging_power_w"], device_power_w=data["device_power_w"],
                    waypoints=data.get("waypoints"), coverage_mode=data.get("coverage_mode", "distinct"),
-                   provenance=data.get("provenance", {}))
+                   provenance=data.get("provenance", {}), sortie_sizes=data.get("sortie_sizes"))
 
     def save(self, path):
         """Write the plan as JSON (temporary file, then rename)."""

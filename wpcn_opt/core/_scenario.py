@@ -27,12 +27,13 @@ from ._raster import RasterTerrain
 from ._terrain import GaussianHills, Obstacle, Terrain
 from ._validation import check_array, check_choice, check_int, check_interval, check_real
 
-__all__ = ["Scenario", "draw_devices", "DEFAULT_PENALTY_S", "DEFAULT_CLEARANCE_M",
+__all__ = ["Scenario", "draw_devices", "DEFAULT_PENALTY_S", "DEFAULT_CLEARANCE_M", "TAKEOFF_HEIGHT_M",
            "DEFAULT_FREE_GROUND_THRESHOLD_M", "SCENARIO_FORMAT", "SCENARIO_VERSION", "ALTITUDE_REFERENCES"]
 
 SCENARIO_FORMAT = "wpcn-scenario"
-#: version 2 adds the optional ``terrain`` (a DEM window), ``altitude.reference``, ``antenna_height_m`` and
-#: ``georeference``; a scenario that uses none of them is written as version 1, and both versions are read
+#: version 2 adds the optional ``terrain`` (a DEM window), ``altitude.reference``, ``antenna_height_m``,
+#: ``georeference`` and ``home``; a scenario that uses none of them is written as version 1, and both versions
+#: are read
 SCENARIO_VERSION = 2
 _READ_VERSIONS = (1, 2)
 #: what the altitude fields are measured from: ``absolute`` (the paper: z itself, devices at z = 0) or
@@ -50,12 +51,15 @@ DEFAULT_CLEARANCE_M = 0.5
 MIN_CLEARANCE_M = 0.1
 #: Devices stand on "free ground": Ob(x, y) below this threshold (docs/model.md).
 DEFAULT_FREE_GROUND_THRESHOLD_M = 1.0
+#: Height of the vertical take-off climb above the home (and of the landing descent's top), m: PX4's default
+#: take-off altitude ``MIS_TAKEOFF_ALT`` (docs/model.md); never below the scenario's ``clearance_m``.
+TAKEOFF_HEIGHT_M = 2.5
 
 _OWNER = "Scenario"
 #: the keys of a scenario file (docs/formats.md)
 SCENARIO_KEYS = ("format", "version", "name", "seed", "area", "altitude", "coverage_radius_m", "n_hover_points",
                  "obstacles", "devices", "radio", "power", "penalty_s", "uav", "clearance_m",
-                 "terrain", "georeference", "antenna_height_m")
+                 "terrain", "georeference", "antenna_height_m", "home")
 
 
 def _check_name(name) -> None:
@@ -97,7 +101,9 @@ class Scenario:
     ``altitude_reference`` (``reference_height_m``): z itself (``absolute``, the paper) or the height above the
     terrain below the point (``ground``).  ``dem``: a raster terrain replacing the Gaussian ``obstacles``.
     Devices stand at ``devices_z_m``: z = 0 (absolute) or on the terrain plus ``antenna_height_m`` (ground).
-    ``georeference``: where the local frame lies on Earth (docs/sites.md), or None.
+    ``georeference``: where the local frame lies on Earth (docs/sites.md), or None.  ``home_xy_m``: (x, y) of
+    the take-off and landing point on the ground, inside the area and on free ground, or None (the paper's
+    closed tour without a home).
     """
 
     name: str
@@ -119,6 +125,7 @@ class Scenario:
     altitude_reference: str = "absolute"
     antenna_height_m: float = 0.0
     georeference: dict | None = None
+    home_xy_m: tuple[float, float] | None = None
 
     def __post_init__(self):
         s = object.__setattr__
@@ -179,12 +186,53 @@ class Scenario:
                                       f"y={list(self.area_y_m)} instead.")
         if self.georeference is not None:
             s(self, "georeference", _georeference(self.georeference))
+        if self.home_xy_m is not None:
+            s(self, "home_xy_m", self._check_home(self.home_xy_m))
+
+    def _check_home(self, home) -> tuple[float, float]:
+        """The home inside the area and, over Gaussian hills, on free ground (not inside a hill)."""
+        xy = check_array(home, "home", owner=_OWNER, shape=(2,))
+        x, y = float(xy[0]), float(xy[1])
+        (x0, x1), (y0, y1) = self.area_x_m, self.area_y_m
+        if not (x0 <= x <= x1 and y0 <= y <= y1):
+            raise ValidationError(f"The 'home' field of Scenario must lie inside the area x in [{x0:g}, {x1:g}], "
+                                  f"y in [{y0:g}, {y1:g}]. Got [{x:g}, {y:g}] instead.", field="home")
+        if self.dem is None:
+            ob = float(GaussianHills(self.obstacles).height(np.array([x]), np.array([y]))[0])
+            if ob >= DEFAULT_FREE_GROUND_THRESHOLD_M:
+                raise ValidationError(f"The 'home' field of Scenario must lie on free ground (terrain below "
+                                      f"{DEFAULT_FREE_GROUND_THRESHOLD_M:g} m). Got [{x:g}, {y:g}], inside a hill "
+                                      f"{ob:.3g} m high, instead.", field="home")
+        return x, y
 
     # ------------------------------------------------------------------ derived
     @cached_property
     def terrain(self) -> Terrain:
         """The scenario's DEM, else the terrain of its ``obstacles`` (Gaussian hills)."""
         return self.dem if self.dem is not None else GaussianHills(self.obstacles)
+
+    @property
+    def has_home(self) -> bool:
+        return self.home_xy_m is not None
+
+    @property
+    def home_m(self) -> np.ndarray | None:
+        """(3,) the home on the ground (z = terrain height), or None."""
+        if self.home_xy_m is None:
+            return None
+        x, y = self.home_xy_m
+        return np.array([x, y, float(self.terrain.height(np.array([x]), np.array([y]))[0])])
+
+    @property
+    def takeoff_height_m(self) -> float:
+        """Height of the vertical climb above the home: ``TAKEOFF_HEIGHT_M``, or ``clearance_m`` if larger."""
+        return max(TAKEOFF_HEIGHT_M, self.clearance_m)
+
+    @property
+    def takeoff_point_m(self) -> np.ndarray | None:
+        """(3,) the top of the take-off climb above the home, where the first leg starts and the last one ends."""
+        home = self.home_m
+        return None if home is None else home + np.array([0.0, 0.0, self.takeoff_height_m])
 
     @property
     def above_ground(self) -> bool:
@@ -304,7 +352,7 @@ class Scenario:
     @property
     def _uses_version_2(self) -> bool:
         return (self.dem is not None or self.above_ground or self.antenna_height_m != 0.0
-                or self.georeference is not None)
+                or self.georeference is not None or self.home_xy_m is not None)
 
     def to_dict(self) -> dict:
         out = {
@@ -323,6 +371,7 @@ class Scenario:
             out["antenna_height_m"] = self.antenna_height_m
             out["georeference"] = self.georeference
             out["terrain"] = None if self.dem is None else self.dem.to_dict()
+            out["home"] = None if self.home_xy_m is None else list(self.home_xy_m)
         return out
 
     @classmethod
@@ -337,7 +386,7 @@ class Scenario:
         check_header(data, format=SCENARIO_FORMAT, version=version, what="Scenario", noun="scenario",
                      required=required)
         if version == 1:
-            for key in ("terrain", "georeference", "antenna_height_m"):
+            for key in ("terrain", "georeference", "antenna_height_m", "home"):
                 if key in data:
                     raise ValidationError(f"The '{key}' field of Scenario needs version 2. Got version 1.")
         check_keys(data, SCENARIO_KEYS, "A scenario")
@@ -357,6 +406,7 @@ class Scenario:
             dem=None if data.get("terrain") is None else RasterTerrain.from_dict(data["terrain"]),
             altitude_reference=data["altitude"].get("reference", "absolute"),
             antenna_height_m=data.get("antenna_height_m", 0.0), georeference=data.get("georeference"),
+            home_xy_m=data.get("home"),
         )
 
     def __eq__(self, other):

@@ -21,7 +21,8 @@ import numpy as np
 from ._evaluate import tour_length_m
 from ._validation import check_array, check_choice, check_real
 
-__all__ = ["order_tour", "tsp_tour", "tour_length", "ORDER_METHODS", "HELD_KARP_MAX"]
+__all__ = ["order_tour", "order_mission", "tsp_tour", "tour_length", "straight_length_m", "ORDER_METHODS",
+           "HELD_KARP_MAX"]
 
 ORDER_METHODS = ("as-is", "tsp")
 #: largest M solved by Held-Karp (2^(M-1) (M-1) states); larger M goes to the integer program
@@ -228,3 +229,33 @@ def order_tour(hover_points, method: str = "as-is", *, time_limit_s: float | Non
     if method == "as-is" or q.shape[0] <= 3:
         return np.arange(q.shape[0])
     return tsp_tour(q, time_limit_s=time_limit_s)[0]
+
+
+def straight_length_m(hover_points, takeoff_m=None, sortie_sizes=None) -> float:
+    """Length of the straight legs (no waypoints) of the closed tour through ``hover_points`` (M, 3), or, with a
+    take-off point ``takeoff_m``, of the sorties ``sortie_sizes`` from and back to it, m."""
+    q = np.asarray(hover_points, dtype=float)
+    n_legs = q.shape[0] + (0 if takeoff_m is None else len(sortie_sizes or (q.shape[0],)))
+    return float(tour_length_m(q, np.zeros((n_legs, 0, 3)), takeoff_m, sortie_sizes))
+
+
+def order_mission(hover_points, method: str = "as-is", *, takeoff_m=None, sortie_sizes=None,
+                  time_limit_s: float | None = 30.0) -> np.ndarray:
+    """Visiting order of ``hover_points`` (M, 3) as an index permutation: without a take-off point the closed
+    tour's (:func:`order_tour`); with one, each sortie of ``sortie_sizes`` (default: one of every hover point)
+    keeps its hover points and, for ``"tsp"``, flies them along the shortest closed tour from the take-off
+    point."""
+    if takeoff_m is None:
+        return order_tour(hover_points, method, time_limit_s=time_limit_s)
+    check_choice(method, "method", ORDER_METHODS, owner="order_mission")
+    q = check_array(hover_points, "hover_points", owner="order_mission", shape=(None, 3))
+    bounds = np.cumsum((0,) + tuple(sortie_sizes or (q.shape[0],)))
+    perm = []
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        rows = np.arange(a, b)
+        if method == "tsp" and rows.size > 2:
+            order = tsp_tour(np.vstack([np.asarray(takeoff_m, dtype=float)[None], q[rows]]),
+                             time_limit_s=time_limit_s)[0]
+            rows = rows[order[1:] - 1]
+        perm.append(rows)
+    return np.concatenate(perm)

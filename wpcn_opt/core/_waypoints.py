@@ -16,13 +16,14 @@ from ._evaluate import segment_clearance_m
 __all__ = ["straight_waypoints", "cruise_altitude_m", "climb_cruise_descend"]
 
 
-def straight_waypoints(hover_points, n_waypoints: int) -> np.ndarray:
+def straight_waypoints(hover_points, n_waypoints: int, ends=None) -> np.ndarray:
     """(M, K, 3): waypoint k (1-based) of segment j at fraction k / (K + 1) along q_j -> q_{j+1}, the last
-    segment flying back to q_1."""
+    segment flying back to q_1; with ``ends`` (L, 3), along the legs ``hover_points[l] -> ends[l]``."""
     q = np.asarray(hover_points, dtype=float)
+    b = np.roll(q, -1, axis=0) if ends is None else np.asarray(ends, dtype=float)
     k = int(n_waypoints)
     frac = np.arange(1, k + 1) / (k + 1)
-    return q[:, None, :] + frac[None, :, None] * (np.roll(q, -1, axis=0) - q)[:, None, :]
+    return q[:, None, :] + frac[None, :, None] * (b - q)[:, None, :]
 
 
 def cruise_altitude_m(terrain, starts, ends, *, above_m: float, spacing_m: float) -> np.ndarray:

@@ -1,0 +1,89 @@
+"""Battery sorties (beyond the paper): split a mission with a home into flights that each fit the battery.
+
+Route first, cluster second (Beasley 1983, "Route first - cluster second methods for vehicle routing", Omega
+11(4)): the hover points are ordered along the shortest closed tour from the take-off point (``core._tour``), and
+that giant tour is cut into consecutive runs by dynamic programming, each run a sortie from home back to home.
+``split_tour`` is the exact optimum over every way of cutting the giant tour: ``best[j]``, the least flight length
+that serves its first j hover points, is ``min_i best[i] + length(i, j)`` over the runs ``i..j-1`` whose energy
+(flight at the cruise speed plus hover, Eq. 9 and 11 through ``route_energy_j``) fits the budget.  Each sortie is
+then re-ordered along its own shortest tour from the take-off point, which only shortens it.
+
+Lengths here are the straight legs plus the vertical climb and descent; the route stage's detours come on top,
+so the pipeline checks the routed sorties and splits again with a smaller budget if one of them exceeds it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._errors import ValidationError
+from ._params import J_PER_WH
+from ._physics import route_energy_j
+from ._tour import order_mission, tsp_tour
+
+__all__ = ["split_tour", "plan_sorties", "sortie_need_j"]
+
+
+def sortie_need_j(flight_length_m: float, hover_s: float, uav) -> float:
+    """Energy of one sortie flying ``flight_length_m`` at the cruise speed and hovering ``hover_s``, J."""
+    return route_energy_j(flight_length_m, hover_s, uav)["total_j"]
+
+
+def split_tour(out_m, leg_m, back_m, hold_s, *, vertical_m: float, uav, budget_j: float) -> tuple[int, ...]:
+    """The sortie sizes of the optimal split of a giant tour (module docstring).
+
+    ``out_m`` (M,): take-off point -> hover point i; ``back_m`` (M,): hover point i -> take-off point;
+    ``leg_m`` (M - 1,): hover point i -> i + 1 along the giant tour; ``hold_s`` (M,): hold at each; ``vertical_m``:
+    climb plus descent of one sortie.  Minimises the total flight length subject to every sortie's energy
+    <= ``budget_j``.  A hover point that cannot be served alone within the budget is refused, naming it and the
+    energy it needs."""
+    out_m, back_m, hold_s = (np.asarray(v, dtype=float) for v in (out_m, back_m, hold_s))
+    leg_m = np.asarray(leg_m, dtype=float)
+    m = out_m.size
+    along = np.concatenate([[0.0], np.cumsum(leg_m)])       # distance along the giant tour to hover point i
+    held = np.concatenate([[0.0], np.cumsum(hold_s)])
+    alone = np.array([sortie_need_j(vertical_m + out_m[i] + back_m[i], hold_s[i], uav) for i in range(m)])
+    if (alone > budget_j).any():
+        i = int(np.argmax(alone))
+        raise ValidationError(f"Hover point {i} alone needs {alone[i] / J_PER_WH:.1f} Wh (its legs from and back "
+                              f"to home and its {hold_s[i]:.0f} s hold), more than the usable "
+                              f"{budget_j / J_PER_WH:.1f} Wh of the battery (battery_wh {uav.battery_wh:g} less "
+                              f"battery_reserve {uav.battery_reserve:g}).", field="battery_wh")
+    best = np.full(m + 1, np.inf)
+    best[0] = 0.0
+    cut = np.zeros(m + 1, dtype=int)
+    for j in range(1, m + 1):
+        for i in range(j - 1, -1, -1):           # the run i..j-1; longer runs only need more energy
+            length = vertical_m + out_m[i] + (along[j - 1] - along[i]) + back_m[j - 1]
+            if sortie_need_j(length, held[j] - held[i], uav) > budget_j:
+                break
+            if best[i] + length < best[j]:
+                best[j], cut[j] = best[i] + length, i
+    sizes, j = [], m
+    while j > 0:
+        sizes.append(j - cut[j])
+        j = cut[j]
+    return tuple(sizes[::-1])
+
+
+def plan_sorties(plan, *, budget_j: float | None = None, time_limit_s: float | None = 30.0):
+    """``plan`` (its scenario with a home) with its hover points split into sorties that each fit ``budget_j``
+    (default: the UAV's usable energy) and ordered along each sortie's shortest tour; waypoints dropped (the
+    route stage places them).  Raises ``ValidationError`` when a hover point alone exceeds the budget."""
+    sc = plan.scenario
+    if not sc.has_home:
+        raise ValidationError("plan_sorties needs a scenario with a home (the 'home' field of Scenario).")
+    uav = sc.uav
+    budget = uav.usable_energy_j if budget_j is None else float(budget_j)
+    t = sc.takeoff_point_m
+    q = plan.hover_points
+    order = tsp_tour(np.vstack([t[None], q]), time_limit_s=time_limit_s)[0][1:] - 1
+    g = q[order]
+    dist_t = np.sqrt(((g - t) ** 2).sum(-1))
+    leg = np.sqrt((np.diff(g, axis=0) ** 2).sum(-1))
+    hold = plan.evaluation.hover_time_s[0][order]
+    sizes = split_tour(dist_t, leg, dist_t, hold, vertical_m=2.0 * sc.takeoff_height_m, uav=uav, budget_j=budget)
+    split = plan.replace(hover_points=g, charging_power_w=plan.charging_power_w[order], waypoints=None,
+                         sortie_sizes=sizes)
+    perm = order_mission(split.hover_points, "tsp", takeoff_m=t, sortie_sizes=sizes, time_limit_s=time_limit_s)
+    return split.replace(hover_points=split.hover_points[perm], charging_power_w=split.charging_power_w[perm])
