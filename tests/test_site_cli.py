@@ -261,8 +261,10 @@ def test_plan_on_a_small_cone_site_is_verified_with_hover_points_in_their_band(t
     assert float(home[8]) == pytest.approx(lat0, abs=1e-7) and float(home[9]) == pytest.approx(lon0, abs=1e-7)
     assert float(home[10]) == pytest.approx(float(sc.terrain.height(0.0, 0.0)), abs=1e-3)   # the ground at home
     assert float(home[10]) == pytest.approx(900.0, abs=3.0)          # near the cone's apex (a cell corner)
+    # a site has a home: the mission starts at the top of the take-off climb above it, absolute, frame 0
     first = lines[2].split("\t")
-    assert first[2] == "0" and float(first[10]) == pytest.approx(q[0, 2], abs=1e-3)   # absolute, frame 0
+    assert first[2] == "0" and float(first[10]) == pytest.approx(sc.takeoff_point_m[2], abs=1e-3)
+    assert float(first[10]) == pytest.approx(float(home[10]) + sc.takeoff_height_m, abs=1e-3)
 
 
 def test_export_of_a_paper_plan_still_needs_an_origin(tmp_path, capsys):

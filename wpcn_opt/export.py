@@ -27,7 +27,6 @@ import math
 import numpy as np
 
 from .core._errors import NoSafePlanError, ValidationError, format_value
-from .core._evaluate import tour_nodes
 from .core._jsonio import dumps, write_text_atomic
 from .core._optional import OptionalModule
 from .core._plan import Plan
@@ -144,21 +143,25 @@ def parse_origin(text: str) -> GeoOrigin:
 
 
 def mission_items(plan: Plan, origin: GeoOrigin) -> list[dict]:
-    """The mission as a list of items ``{"lat", "lon", "alt", "hold_s", "kind", "index"}`` in flight order,
-    closing back at the first hover point."""
-    nodes = tour_nodes(plan.hover_points, plan.waypoints)
-    nodes = np.vstack([nodes, nodes[:1]])
-    geo = origin.to_geodetic(nodes)
-    k = plan.n_waypoints + 1
-    th = plan.evaluation.hover_time_s[0]
+    """The mission as a list of items ``{"lat", "lon", "alt", "hold_s", "kind", "index"}`` in flight order
+    (``plan.sorties``): the closed tour closes back at the first hover point; a mission with a home flies each
+    sortie from the take-off point above home (kind ``takeoff``, index -1) back to it."""
     items = []
-    for i, (lat, lon, alt) in enumerate(geo):
-        is_hover = i % k == 0
-        j = (i // k) % plan.scenario.n_hover_points
-        last = i == len(geo) - 1
-        hold = math.ceil(float(th[j]) * 10) / 10 if is_hover and not last else 0.0
-        items.append({"lat": float(lat), "lon": float(lon), "alt": float(alt), "hold_s": hold,
-                      "kind": "hover" if is_hover else "waypoint", "index": int(j)})
+    for sortie in plan.sorties:
+        stops = {st.path_index: st for st in sortie.stops}
+        last = len(sortie.path_m) - 1
+        index = -1
+        for i, (lat, lon, alt) in enumerate(origin.to_geodetic(sortie.path_m)):
+            kind, hold = "waypoint", 0.0
+            if i in stops:
+                kind, index = "hover", stops[i].hover_index
+                hold = math.ceil(float(stops[i].hold_s) * 10) / 10
+            elif plan.scenario.has_home and i in (0, last):
+                kind, index = "takeoff", -1
+            elif i == last:                       # the closed tour back at its first hover point
+                kind, index = "hover", sortie.stops[0].hover_index
+            items.append({"lat": float(lat), "lon": float(lon), "alt": float(alt), "hold_s": hold, "kind": kind,
+                          "index": int(index)})
     return items
 
 

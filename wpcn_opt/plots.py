@@ -16,7 +16,6 @@ from pathlib import Path
 import numpy as np
 
 from .core._errors import ValidationError, format_value
-from .core._evaluate import tour_nodes
 from .core._jsonio import check_output_path, replace_atomic
 from .core._physics import ground_coverage_radius_m
 from .core._plan import Plan
@@ -81,7 +80,7 @@ def _segment_arrows(plan: Plan) -> tuple[np.ndarray, np.ndarray]:
     middle flown piece."""
     route = _route_xyz(plan)
     k = plan.n_waypoints + 1
-    piece = np.arange(plan.scenario.n_hover_points) * k + k // 2
+    piece = _hover_vertices(plan) + k // 2
     a, b = route[piece], route[piece + 1]
     d = b - a
     n = np.linalg.norm(d, axis=1, keepdims=True)
@@ -104,8 +103,14 @@ def _terrain_grid(scenario, step=TERRAIN_RASTER_M):
 
 
 def _route_xyz(plan: Plan) -> np.ndarray:
-    nodes = tour_nodes(plan.hover_points, plan.waypoints)
-    return np.vstack([nodes, nodes[:1]])
+    """Every vertex flown, in flight order (``plan.sorties`` one after the other)."""
+    return np.vstack([s.path_m for s in plan.sorties])
+
+
+def _hover_vertices(plan: Plan) -> np.ndarray:
+    """(M,) the row of ``_route_xyz`` where the UAV holds at each hover point, in flight order."""
+    first = np.cumsum([0] + [len(s.path_m) for s in plan.sorties])
+    return np.array([first[s.index] + st.path_index for s in plan.sorties for st in s.stops])
 
 
 def plot_coverage_map(plan: Plan, *, ax=None, title: str | None = None):
@@ -227,8 +232,7 @@ def plot_altitude_profile(plan: Plan, *, ax=None, title: str | None = None):
     ax.fill_between(s, floor, ground, color="saddlebrown", alpha=0.45, label="terrain under the route")
     ax.plot(s, ground + sc.clearance_m, ":", c="saddlebrown", lw=0.8, label=f"clearance {sc.clearance_m:g} m")
     ax.plot(s, xyz[:, 2], "-", c="tab:red", lw=1.3, label="UAV altitude")
-    k = plan.n_waypoints + 1
-    hover_s = s_nodes[:-1][::k]
+    hover_s = s_nodes[_hover_vertices(plan)]
     ax.plot(hover_s, plan.hover_points[:, 2], "o", c="tab:blue", ms=5, label="hover points (order)")
     for j, (sj, zj) in enumerate(zip(hover_s, plan.hover_points[:, 2])):
         ax.annotate(str(j + 1), (sj, zj), xytext=(0, 5), textcoords="offset points", ha="center", fontsize=7,

@@ -32,7 +32,8 @@ from .core._errors import ValidationError
 from .core._georef import LocalFrame
 from .core._jsonio import read_json
 from .core._optional import OptionalModule
-from .core._params import RadioParams
+from .core._params import RadioParams, UAVParams
+from .core._physics import maximum_range_speed
 from .core._raster import MAX_RASTER_CELLS, RasterTerrain
 from .core._scenario import Scenario
 from .core._validation import check_int, check_real
@@ -409,6 +410,10 @@ def build_site(dem, *, home, devices=None, area=None, n_hover_points: int = 20, 
                                   f"{ext[1, 0]:.1f}, N {ext[0, 1]:.1f}..{ext[1, 1]:.1f}).")
     else:
         a_lo, a_hi = np.maximum(box.min(0), ext[0]), np.minimum(box.max(0), ext[1])
+    # the home is the mission's take-off and landing point: the area holds it, so its legs are planned and
+    # verified over the same terrain as every other leg
+    a_lo = np.minimum(a_lo, [e_home, n_home])
+    a_hi = np.maximum(a_hi, [e_home, n_home])
     rows_word = (dev or {}).get("row_word", "row")
     if dev is not None:
         off_dem = np.flatnonzero((dev_en[:, 0] < de0) | (dev_en[:, 0] > de1) | (dev_en[:, 1] < dn0)
@@ -442,7 +447,8 @@ def build_site(dem, *, home, devices=None, area=None, n_hover_points: int = 20, 
                     area_y_m=(float(a_lo[1] - n_home), float(a_hi[1] - n_home)),
                     altitude_min_m=hover_min_m, altitude_max_m=ceiling_m, coverage_radius_m=radius, radio=radio,
                     seed=seed if random_devices is not None else None, dem=terrain, altitude_reference="ground",
-                    antenna_height_m=antenna_height_m, georeference=georeference)
+                    antenna_height_m=antenna_height_m, georeference=georeference, home_xy_m=(0.0, 0.0),
+                    uav=UAVParams(speed_mps=maximum_range_speed(UAVParams())))
 
 
 def _random_devices(terrain, poly_xy, n, max_slope, rng, max_rounds: int = 1000) -> np.ndarray:

@@ -19,7 +19,6 @@ import json
 import numpy as np
 
 from .core._errors import ValidationError
-from .core._evaluate import tour_nodes
 from .core._jsonio import write_text_atomic
 from .core._optional import OptionalModule
 from .core._physics import ground_coverage_radius_m
@@ -185,8 +184,7 @@ def _hover_trace(go, plan: Plan, three_d: bool):
 
 
 def _route_traces(go, plan: Plan, three_d: bool) -> list:
-    nodes = tour_nodes(plan.hover_points, plan.waypoints)
-    closed = np.vstack([nodes, nodes[:1]])
+    closed = np.vstack([s.path_m for s in plan.sorties])     # every vertex flown, in flight order
     scatter = go.Scatter3d if three_d else go.Scatter
     f3 = plan.objectives.f3
     out = [scatter(**_coords(closed, three_d), mode="lines", name=f"route (closed tour, {f3:.0f} m)", meta="route",

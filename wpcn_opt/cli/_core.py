@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from ..core._evaluate import CLEARANCE_CHECK_SPACING_M, COVERAGE_MODES
+from ..core._mission import format_mission, mission_summary
 from ..core._validation import check_real
 from ._common import (
     add_output,
@@ -69,7 +70,8 @@ def evaluation_report(plan, spacing_m: float) -> dict:
                   "time_difference_s": float(ev.time_difference_s[0, j]), "covered": int(ev.served_count[0, j])}
                  for j, q in enumerate(plan.hover_points)]
     return with_header("wpcn-evaluation", {"coverage_mode": plan.coverage_mode, "objectives": plan.objectives.to_dict(),
-            "n_empty_hover_points": int(ev.n_empty[0]), "energy_j": plan.energy(), "hover_points": per_hover,
+            "n_empty_hover_points": int(ev.n_empty[0]), "energy_j": plan.energy(), "mission": mission_summary(plan),
+            "hover_points": per_hover,
             "constraints": plan.constraint_report(spacing_m=spacing_m)})
 
 
@@ -101,6 +103,8 @@ def _evaluate(args) -> int:
                         for k, v in cons.items() if isinstance(v, dict)]))
     print(f"min clearance {cons['clearance']['min_clearance_m']:.4g} m; hover constraints (C1-C4, C9-C11) met: "
           f"{cons['feasible_hover']}; route constraints (C5-C8, clearance) met: {cons['feasible_route']}")
+    print()
+    print(format_mission(rep["mission"]))
     return 0
 
 

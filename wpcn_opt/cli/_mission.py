@@ -5,9 +5,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..core._errors import EXIT_COLLIDES, ValidationError
+from ..core._errors import EXIT_COLLIDES, ValidationError, format_value
 from ..core._evaluate import COVERAGE_MODES
 from ..core._jsonio import write_json_atomic
+from ..core._params import BATTERY_RESERVE, BATTERY_WH
+from ..core._physics import SPEED_CHOICES
 from ..core._validation import check_array
 from ._common import (
     STDIN,
@@ -28,7 +30,8 @@ from ._common import (
 PLAN_FLAGS = {"hover_algorithm": "--hover-algorithm", "hover_pop_size": "--hover-pop",
               "hover_generations": "--hover-generations", "selection": "--selection", "order": "--order",
               "route_algorithm": "--route-algorithm", "n_waypoints": "-K", "route_pop_size": "--route-pop",
-              "route_iterations": "--route-iterations", "coverage_mode": "--mode", "seed": "--seed"}
+              "route_iterations": "--route-iterations", "coverage_mode": "--mode", "seed": "--seed",
+              "battery_wh": "--battery-wh", "battery_reserve": "--reserve", "speed": "--speed", "home": "--home"}
 
 
 def register(sub) -> None:
@@ -77,6 +80,18 @@ def register(sub) -> None:
                    help="route-stage iterations (default %(default)s)")
     p.add_argument("--no-refine", action="store_true", help="skip the refinement stage")
     p.add_argument("--refine-hover", action="store_true", help="also move hover points in refine (f1 kept)")
+    p.add_argument("--home", metavar="X,Y",
+                   help="home (take-off and landing point) of a paper scenario, local metres; the mission then "
+                        "flies from it and back, split into sorties that fit the battery (default: none, the "
+                        "paper's closed tour; a site scenario has its own home)")
+    p.add_argument("--battery-wh", type=float, default=None, metavar="WH",
+                   help=f"battery energy, Wh (default: the scenario's, {BATTERY_WH.default:g} Wh unless set)")
+    p.add_argument("--reserve", type=float, default=None, metavar="FRACTION",
+                   help=f"fraction of the battery kept at landing, in [0, 1) (default: the scenario's, "
+                        f"{BATTERY_RESERVE.default:g} unless set)")
+    p.add_argument("--speed", default=None, metavar="min-power|max-range|M/S",
+                   help="cruise speed: the minimum-power speed (the paper's), the maximum-range speed or m/s "
+                        "(default: the scenario's, min-power for paper scenarios, max-range for sites)")
     p.add_argument("--report", metavar="FILE", help="also write the summary as JSON (default: none)")
     add_quiet(p)
     p.set_defaults(handler=_plan, stdout_ok=True, flags=PLAN_FLAGS)
@@ -125,8 +140,14 @@ def _plan(args) -> int:
                             hover_generations=args.hover_generations, selection=args.selection, order=args.order,
                             route_algorithm=route, n_waypoints=args.waypoints, route_pop_size=args.route_pop,
                             route_iterations=args.route_iterations, refine=not args.no_refine,
-                            refine_hover=args.refine_hover, coverage_mode=args.mode, seed=args.seed)
+                            refine_hover=args.refine_hover, coverage_mode=args.mode, seed=args.seed,
+                            speed=_speed(args.speed), battery_wh=args.battery_wh, battery_reserve=args.reserve)
     scenario = load_scenario(args.scenario, seed=args.scenario_seed)
+    if args.home is not None:
+        if scenario.has_home:
+            raise ValidationError(f"--home sets the home of a paper scenario; '{args.scenario}' has its own at "
+                                  f"{list(scenario.home_xy_m)} (a site's home is its local origin).")
+        scenario = scenario.replace(home_xy_m=_local_xy(args.home, "--home"))
     for path in (args.output, args.report):
         if path and path != STDOUT and not (Path(path).parent if str(Path(path).parent) else Path(".")).is_dir():
             raise ValidationError(f"Cannot write '{path}': the folder '{Path(path).parent}' does not exist.")
@@ -142,6 +163,29 @@ def _plan(args) -> int:
         print("wpcn-opt: the final plan failed verification (it is written; see the summary)", file=sys.stderr)
         return EXIT_COLLIDES
     return 0
+
+
+def _speed(text):
+    """``--speed``: a named speed or a number of m/s (PipelineConfig checks either)."""
+    if text is None or text in SPEED_CHOICES:
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise ValidationError(f"--speed must be one of {', '.join(SPEED_CHOICES)} or a speed in m/s. "
+                              f"Got {format_value(text)} instead.") from None
+
+
+def _local_xy(text: str, flag: str) -> tuple[float, float]:
+    """``X,Y`` in local metres."""
+    parts = text.split(",")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        return float(parts[0]), float(parts[1])
+    except ValueError:
+        raise ValidationError(f"{flag} must be X,Y in local metres (e.g. {flag}=-10,5). "
+                              f"Got {format_value(text)} instead.") from None
 
 
 def _plot(args) -> int:
