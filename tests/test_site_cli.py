@@ -248,6 +248,10 @@ def test_plan_on_a_small_cone_site_is_verified_with_hover_points_in_their_band(t
                  "--route-pop", "10", "--route-iterations", "10", "-K", "3", "--refine-hover", "--quiet"]) == 0
     plan = Plan.load(plan_path)
     sc = plan.scenario
+    # a site flies from its home (the local origin) at the maximum-range speed
+    from wpcn_opt.core._physics import maximum_range_speed
+    assert sc.home_xy_m == (0.0, 0.0) and plan.sorties[0].home_m[:2].tolist() == [0.0, 0.0]
+    assert sc.uav.speed_mps == pytest.approx(maximum_range_speed(sc.uav))
     q = plan.hover_points
     above = q[:, 2] - sc.terrain.height(q[:, 0], q[:, 1])
     assert np.all(above >= sc.hover_altitude_m[0] - 1e-9) and np.all(above <= sc.hover_altitude_m[1] + 1e-9)
