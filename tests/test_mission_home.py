@@ -58,6 +58,18 @@ def test_home_leg_over_the_hill_from_the_origin_is_routed_and_clear():
     assert routed.constraint_report()["feasible"]
 
 
+@pytest.mark.parametrize("algorithm", ["pso-ngdp", "cs", "de", "fa", "ga", "pso"])
+def test_every_route_algorithm_plans_the_home_legs(algorithm):
+    from wpcn_opt.heuristics.upaop import place
+    from wpcn_opt.heuristics.uttop import solve_route
+
+    plan = place(_paper1_home(), "us")
+    res = solve_route(plan, K=2, algorithm=algorithm, pop_size=6, iterations=2, seed=1)
+    assert res.plan.waypoints.shape == (plan.scenario.n_hover_points + 1, 2, 3)
+    assert res.plan.segment_clearance_m().min() >= plan.scenario.clearance_m - 1e-9
+    assert res.plan.flown_segments()[0][0].tolist() == pytest.approx(plan.scenario.takeoff_point_m.tolist())
+
+
 def test_pipeline_with_home_routes_refines_and_verifies_every_leg(split_run):
     plan = split_run.plan
     sc = plan.scenario

@@ -67,7 +67,7 @@ def unregister_route_algorithm(name: str) -> type:
 class RouteResult:
     """What :func:`solve_route` returns."""
 
-    plan: Plan                    #: the new plan: hover points in flight order, waypoints (M, K, 3)
+    plan: Plan                    #: the new plan: hover points in flight order, waypoints (L, K, 3) per leg
     history_f3: np.ndarray        #: (iterations + 1,) best search cost, m, after the start and each iteration
     seconds: float                #: wall time of this call (ordering, search, verification), s
     f3: float                     #: route length of ``plan``, m (after verification/repair)

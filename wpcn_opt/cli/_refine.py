@@ -89,7 +89,7 @@ def _verify(args) -> int:
     from wpcn_opt.refine import verify
 
     plan = load_plan(args.plan)
-    with elapsed_progress(f"verify: {plan.scenario.n_hover_points * (plan.n_waypoints + 1)} pieces against the "
+    with elapsed_progress(f"verify: {plan.n_legs * (plan.n_waypoints + 1)} pieces against the "
                           "terrain mesh", show_progress(args.quiet)):
         res = verify(plan, margin_m=args.margin, resolution_m=args.resolution)
     if args.json:
