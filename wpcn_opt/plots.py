@@ -48,7 +48,7 @@ VECTOR_TEXT_RC = {"svg.fonttype": "none", "pdf.fonttype": 42, "ps.fonttype": 42}
 #: height of the 3D box's z side as a share of its longer horizontal side (display only); the vertical
 #: exaggeration that follows is rounded to 1, 2 or 5 times a power of ten and written on the z axis
 TRAJECTORY_Z_BOX_SHARE = 0.35
-#: marker of home, the start and end of the closed tour (hover point 1)
+#: marker of home, the start and end of the closed tour (hover point 1) or the take-off point above a home
 HOME_STYLE = {"marker": "*", "s": 160, "c": "gold", "edgecolors": "k", "linewidths": 0.8, "zorder": 6}
 
 
@@ -107,6 +107,12 @@ def _route_xyz(plan: Plan) -> np.ndarray:
     return np.vstack([s.path_m for s in plan.sorties])
 
 
+def _home_xyz(plan: Plan) -> np.ndarray:
+    """(1, 3) where the flown path starts and ends: hover point 1 of the closed tour, or the take-off point
+    above a home."""
+    return plan.sorties[0].path_m[:1]
+
+
 def _hover_vertices(plan: Plan) -> np.ndarray:
     """(M,) the row of ``_route_xyz`` where the UAV holds at each hover point, in flight order."""
     first = np.cumsum([0] + [len(s.path_m) for s in plan.sorties])
@@ -151,7 +157,8 @@ def plot_coverage_map(plan: Plan, *, ax=None, title: str | None = None):
     ax.plot([], [], marker=r"$\rightarrow$", ls="none", c="tab:red", ms=10, label="flight direction")
     q = plan.hover_points
     ax.scatter(q[:, 0], q[:, 1], s=40, c="tab:blue", edgecolors="w", zorder=5, label="hover points (order)")
-    ax.scatter(q[:1, 0], q[:1, 1], label="home (start and end)", **HOME_STYLE)
+    home = _home_xyz(plan)
+    ax.scatter(home[:1, 0], home[:1, 1], label="home (start and end)", **HOME_STYLE)
     above = q[:, 2] - sc.reference_height_m(q[:, 0], q[:, 1])   # z itself for absolute altitudes
     for j, (x, y, _) in enumerate(q):
         r = float(ground_coverage_radius_m(above[j], sc.coverage_radius_m))
@@ -189,11 +196,15 @@ def plot_trajectory_3d(plan: Plan, *, ax=None, title: str | None = None):
     ax.plot_surface(gx, gy, h, cmap="gist_earth", alpha=0.55, linewidth=0, antialiased=True)
     ax.plot(route[:, 0], route[:, 1], route[:, 2], "-", c="tab:red", lw=1.5, label="route")
     q = plan.hover_points
-    # home is drawn instead of hover point 1: a 3D axis sorts by depth, so a marker on top of another may hide
-    ax.scatter(q[1:, 0], q[1:, 1], q[1:, 2], c="tab:blue", s=25, depthshade=False, label="hover points (order)")
+    # without a home, home is drawn instead of hover point 1: a 3D axis sorts by depth, so a marker on top of
+    # another may hide
+    first = 0 if sc.has_home else 1
+    ax.scatter(q[first:, 0], q[first:, 1], q[first:, 2], c="tab:blue", s=25, depthshade=False,
+               label="hover points (order)")
     for j, (x, y, z) in enumerate(q):
         ax.text(x, y, z + 0.04 * z_span, str(j + 1), fontsize=7, color="navy", weight="bold")
-    ax.scatter(q[:1, 0], q[:1, 1], q[:1, 2], depthshade=False, label="home (start and end)", **HOME_STYLE)
+    home = _home_xyz(plan)
+    ax.scatter(home[:, 0], home[:, 1], home[:, 2], depthshade=False, label="home (start and end)", **HOME_STYLE)
     mid, direction = _segment_arrows(plan)
     ax.quiver(mid[:, 0], mid[:, 1], mid[:, 2], direction[:, 0], direction[:, 1], direction[:, 2],
               length=0.07 * max(dx, dy), normalize=True, color="darkred", arrow_length_ratio=0.5, lw=2.0,
@@ -237,7 +248,7 @@ def plot_altitude_profile(plan: Plan, *, ax=None, title: str | None = None):
     for j, (sj, zj) in enumerate(zip(hover_s, plan.hover_points[:, 2])):
         ax.annotate(str(j + 1), (sj, zj), xytext=(0, 5), textcoords="offset points", ha="center", fontsize=7,
                     color="navy", weight="bold")
-    ax.scatter([0.0, s_nodes[-1]], [plan.hover_points[0, 2]] * 2, label="home (start and end)", **HOME_STYLE)
+    ax.scatter([0.0, s_nodes[-1]], [_home_xyz(plan)[0, 2]] * 2, label="home (start and end)", **HOME_STYLE)
     if sc.above_ground:   # the band follows the ground
         ax.plot(s, ground + sc.hover_altitude_m[1], "--", c="0.5", lw=0.6,
                 label=f"top of the hover band ({sc.hover_altitude_m[1]:g} m above ground)")
