@@ -249,3 +249,19 @@ def test_takeoff_height_is_the_named_constant_or_the_clearance():
     assert sc.takeoff_height_m == TAKEOFF_HEIGHT_M
     assert sc.replace(clearance_m=4.0).takeoff_height_m == 4.0
     assert sc.takeoff_point_m[2] == pytest.approx(sc.home_m[2] + TAKEOFF_HEIGHT_M)
+
+
+def test_pictures_and_mission_items_follow_the_sorties(split_run):
+    from wpcn_opt.export import GeoOrigin, mission_items
+    from wpcn_opt.plots import _hover_vertices, _route_xyz, plot_plan
+
+    plan = split_run.plan
+    route = _route_xyz(plan)
+    order = [st.hover_index for s in plan.sorties for st in s.stops]
+    np.testing.assert_array_equal(route[_hover_vertices(plan)], plan.hover_points[order])
+    for kind in ("coverage", "trajectory", "profile"):
+        plot_plan(plan, kind)
+    items = mission_items(plan, GeoOrigin(46.8, 9.8))
+    assert len(items) == len(route)
+    assert sum(it["hold_s"] > 0 for it in items) == plan.scenario.n_hover_points
+    assert [it["kind"] for it in items].count("takeoff") == 2 * len(plan.sorties)
