@@ -15,6 +15,7 @@ from rasterio.transform import Affine  # noqa: E402
 
 from wpcn_opt import Plan, Scenario, ValidationError  # noqa: E402
 from wpcn_opt.cli import main  # noqa: E402
+from wpcn_opt.core._evaluate import leg_endpoints  # noqa: E402
 from wpcn_opt.core._mission import HoverStop, Sortie  # noqa: E402
 from wpcn_opt.core._waypoints import straight_waypoints  # noqa: E402
 from wpcn_opt.export import (  # noqa: E402
@@ -66,7 +67,10 @@ def site_plan(tmp_path_factory):
     hlon, hlat = to_wgs.transform(E0 + 300, N0 - 300)
     sc = build_site(d / "plane.tif", home=(hlat, hlon), devices=d / "d.csv", n_hover_points=4)
     plan = place(sc, "us")
-    return plan.replace(waypoints=straight_waypoints(plan.hover_points, 1))
+    starts, ends = leg_endpoints(plan.hover_points, **plan.legs)     # a site flies from its home
+    w = straight_waypoints(starts, 1, ends)
+    w[..., 2] = np.clip(w[..., 2], *sc.waypoint_z_bounds_m(w[..., 0], w[..., 1]))
+    return plan.replace(waypoints=w)
 
 
 def _site_en(plan, xyz):
@@ -285,7 +289,8 @@ def test_site_altitudes_in_each_frame_equal_the_plan_by_hand(tmp_path, site_plan
         assert it["params"][6] == pytest.approx(alt[k], abs=0.01)
         assert _dist_m(it["params"][4], it["params"][5], lat[k], lon[k]) < 0.01
     if alt_frame == "terrain":      # the hover points sit at the band's floor, 5 m above the ground
-        assert nav[1]["params"][6] == pytest.approx(site_plan.scenario.altitude_min_m, abs=0.01)
+        first_hover = nav[sortie.stops[0].path_index + 1]       # nav[0] is the take-off
+        assert first_hover["params"][6] == pytest.approx(site_plan.scenario.altitude_min_m, abs=0.01)
     f = tmp_path / "m.waypoints"
     f.write_text(to_wpl(site_plan, sortie, frame, alt_frame=alt_frame))
     loader = mavwp.MAVWPLoader()

@@ -248,6 +248,10 @@ def test_plan_on_a_small_cone_site_is_verified_with_hover_points_in_their_band(t
                  "--route-pop", "10", "--route-iterations", "10", "-K", "3", "--refine-hover", "--quiet"]) == 0
     plan = Plan.load(plan_path)
     sc = plan.scenario
+    # a site flies from its home (the local origin) at the maximum-range speed
+    from wpcn_opt.core._physics import maximum_range_speed
+    assert sc.home_xy_m == (0.0, 0.0) and plan.sorties[0].home_m[:2].tolist() == [0.0, 0.0]
+    assert sc.uav.speed_mps == pytest.approx(maximum_range_speed(sc.uav))
     q = plan.hover_points
     above = q[:, 2] - sc.terrain.height(q[:, 0], q[:, 1])
     assert np.all(above >= sc.hover_altitude_m[0] - 1e-9) and np.all(above <= sc.hover_altitude_m[1] + 1e-9)
@@ -257,13 +261,16 @@ def test_plan_on_a_small_cone_site_is_verified_with_hover_points_in_their_band(t
     wpl = tmp_path / "m.wpl"
     assert main(["export", str(plan_path), "--format", "wpl", "--alt-frame", "amsl", "-o", str(wpl)]) == 0
     lines = wpl.read_text().splitlines()
-    home = lines[1].split("\t")      # the sortie's home: the ground below hover point 1
-    frame = LocalFrame.from_georeference(sc.georeference)
-    hlat, hlon = (float(v) for v in frame.to_wgs84(q[0, 0], q[0, 1]))
-    assert float(home[8]) == pytest.approx(hlat, abs=1e-7) and float(home[9]) == pytest.approx(hlon, abs=1e-7)
-    assert float(home[10]) == pytest.approx(float(sc.terrain.height(q[:1, 0], q[:1, 1])[0]), abs=1e-3)
-    first = lines[4].split("\t")      # after the take-off and the speed change
-    assert first[2] == "0" and float(first[10]) == pytest.approx(q[0, 2], abs=1e-3)   # absolute, frame 0
+    home = lines[1].split("\t")      # a site flies from its home
+    assert float(home[8]) == pytest.approx(lat0, abs=1e-7) and float(home[9]) == pytest.approx(lon0, abs=1e-7)
+    assert float(home[10]) == pytest.approx(float(sc.terrain.height(0.0, 0.0)), abs=1e-3)   # the ground at home
+    assert float(home[10]) == pytest.approx(900.0, abs=3.0)          # near the cone's apex (a cell corner)
+    takeoff = lines[2].split("\t")
+    assert takeoff[3] == "22" and float(takeoff[10]) == pytest.approx(sc.takeoff_point_m[2], abs=1e-3)
+    # after the take-off and the speed change, the top of the climb above home, absolute, frame 0
+    first = lines[4].split("\t")
+    assert first[2] == "0" and float(first[10]) == pytest.approx(sc.takeoff_point_m[2], abs=1e-3)
+    assert float(first[10]) == pytest.approx(float(home[10]) + sc.takeoff_height_m, abs=1e-3)
 
 
 def test_export_of_a_paper_plan_still_needs_an_origin(tmp_path, capsys):

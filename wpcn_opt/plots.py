@@ -16,7 +16,6 @@ from pathlib import Path
 import numpy as np
 
 from .core._errors import ValidationError, format_value
-from .core._evaluate import tour_nodes
 from .core._jsonio import check_output_path, replace_atomic
 from .core._physics import ground_coverage_radius_m
 from .core._plan import Plan
@@ -49,7 +48,7 @@ VECTOR_TEXT_RC = {"svg.fonttype": "none", "pdf.fonttype": 42, "ps.fonttype": 42}
 #: height of the 3D box's z side as a share of its longer horizontal side (display only); the vertical
 #: exaggeration that follows is rounded to 1, 2 or 5 times a power of ten and written on the z axis
 TRAJECTORY_Z_BOX_SHARE = 0.35
-#: marker of home, the start and end of the closed tour (hover point 1)
+#: marker of home, the start and end of the closed tour (hover point 1) or the take-off point above a home
 HOME_STYLE = {"marker": "*", "s": 160, "c": "gold", "edgecolors": "k", "linewidths": 0.8, "zorder": 6}
 
 
@@ -81,7 +80,7 @@ def _segment_arrows(plan: Plan) -> tuple[np.ndarray, np.ndarray]:
     middle flown piece."""
     route = _route_xyz(plan)
     k = plan.n_waypoints + 1
-    piece = np.arange(plan.scenario.n_hover_points) * k + k // 2
+    piece = _hover_vertices(plan) + k // 2
     a, b = route[piece], route[piece + 1]
     d = b - a
     n = np.linalg.norm(d, axis=1, keepdims=True)
@@ -104,8 +103,20 @@ def _terrain_grid(scenario, step=TERRAIN_RASTER_M):
 
 
 def _route_xyz(plan: Plan) -> np.ndarray:
-    nodes = tour_nodes(plan.hover_points, plan.waypoints)
-    return np.vstack([nodes, nodes[:1]])
+    """Every vertex flown, in flight order (``plan.sorties`` one after the other)."""
+    return np.vstack([s.path_m for s in plan.sorties])
+
+
+def _home_xyz(plan: Plan) -> np.ndarray:
+    """(1, 3) where the flown path starts and ends: hover point 1 of the closed tour, or the take-off point
+    above a home."""
+    return plan.sorties[0].path_m[:1]
+
+
+def _hover_vertices(plan: Plan) -> np.ndarray:
+    """(M,) the row of ``_route_xyz`` where the UAV holds at each hover point, in flight order."""
+    first = np.cumsum([0] + [len(s.path_m) for s in plan.sorties])
+    return np.array([first[s.index] + st.path_index for s in plan.sorties for st in s.stops])
 
 
 def plot_coverage_map(plan: Plan, *, ax=None, title: str | None = None):
@@ -146,7 +157,8 @@ def plot_coverage_map(plan: Plan, *, ax=None, title: str | None = None):
     ax.plot([], [], marker=r"$\rightarrow$", ls="none", c="tab:red", ms=10, label="flight direction")
     q = plan.hover_points
     ax.scatter(q[:, 0], q[:, 1], s=40, c="tab:blue", edgecolors="w", zorder=5, label="hover points (order)")
-    ax.scatter(q[:1, 0], q[:1, 1], label="home (start and end)", **HOME_STYLE)
+    home = _home_xyz(plan)
+    ax.scatter(home[:1, 0], home[:1, 1], label="home (start and end)", **HOME_STYLE)
     above = q[:, 2] - sc.reference_height_m(q[:, 0], q[:, 1])   # z itself for absolute altitudes
     for j, (x, y, _) in enumerate(q):
         r = float(ground_coverage_radius_m(above[j], sc.coverage_radius_m))
@@ -184,11 +196,15 @@ def plot_trajectory_3d(plan: Plan, *, ax=None, title: str | None = None):
     ax.plot_surface(gx, gy, h, cmap="gist_earth", alpha=0.55, linewidth=0, antialiased=True)
     ax.plot(route[:, 0], route[:, 1], route[:, 2], "-", c="tab:red", lw=1.5, label="route")
     q = plan.hover_points
-    # home is drawn instead of hover point 1: a 3D axis sorts by depth, so a marker on top of another may hide
-    ax.scatter(q[1:, 0], q[1:, 1], q[1:, 2], c="tab:blue", s=25, depthshade=False, label="hover points (order)")
+    # without a home, home is drawn instead of hover point 1: a 3D axis sorts by depth, so a marker on top of
+    # another may hide
+    first = 0 if sc.has_home else 1
+    ax.scatter(q[first:, 0], q[first:, 1], q[first:, 2], c="tab:blue", s=25, depthshade=False,
+               label="hover points (order)")
     for j, (x, y, z) in enumerate(q):
         ax.text(x, y, z + 0.04 * z_span, str(j + 1), fontsize=7, color="navy", weight="bold")
-    ax.scatter(q[:1, 0], q[:1, 1], q[:1, 2], depthshade=False, label="home (start and end)", **HOME_STYLE)
+    home = _home_xyz(plan)
+    ax.scatter(home[:, 0], home[:, 1], home[:, 2], depthshade=False, label="home (start and end)", **HOME_STYLE)
     mid, direction = _segment_arrows(plan)
     ax.quiver(mid[:, 0], mid[:, 1], mid[:, 2], direction[:, 0], direction[:, 1], direction[:, 2],
               length=0.07 * max(dx, dy), normalize=True, color="darkred", arrow_length_ratio=0.5, lw=2.0,
@@ -227,13 +243,12 @@ def plot_altitude_profile(plan: Plan, *, ax=None, title: str | None = None):
     ax.fill_between(s, floor, ground, color="saddlebrown", alpha=0.45, label="terrain under the route")
     ax.plot(s, ground + sc.clearance_m, ":", c="saddlebrown", lw=0.8, label=f"clearance {sc.clearance_m:g} m")
     ax.plot(s, xyz[:, 2], "-", c="tab:red", lw=1.3, label="UAV altitude")
-    k = plan.n_waypoints + 1
-    hover_s = s_nodes[:-1][::k]
+    hover_s = s_nodes[_hover_vertices(plan)]
     ax.plot(hover_s, plan.hover_points[:, 2], "o", c="tab:blue", ms=5, label="hover points (order)")
     for j, (sj, zj) in enumerate(zip(hover_s, plan.hover_points[:, 2])):
         ax.annotate(str(j + 1), (sj, zj), xytext=(0, 5), textcoords="offset points", ha="center", fontsize=7,
                     color="navy", weight="bold")
-    ax.scatter([0.0, s_nodes[-1]], [plan.hover_points[0, 2]] * 2, label="home (start and end)", **HOME_STYLE)
+    ax.scatter([0.0, s_nodes[-1]], [_home_xyz(plan)[0, 2]] * 2, label="home (start and end)", **HOME_STYLE)
     if sc.above_ground:   # the band follows the ground
         ax.plot(s, ground + sc.hover_altitude_m[1], "--", c="0.5", lw=0.6,
                 label=f"top of the hover band ({sc.hover_altitude_m[1]:g} m above ground)")
