@@ -4,8 +4,8 @@ Uses the vendored 10 m DEM of Davosdorf, Switzerland (examples/data/davosdorf.ti
 examples/data/LICENSE-davosdorf.txt).  Lays a 1 km square on the valley floor as a GeoJSON polygon in WGS84,
 places 500 devices uniformly on its ground flatter than the default slope threshold, builds the scenario (heights
 above ground: hover 5-20 m, ceiling 120 m), runs the whole pipeline with M = 20, and writes the scenario, the
-plan, a QGroundControl mission (WGS84, AMSL altitudes: no origin needed), a coverage map over the hillshade
-and the altitude profile with the ground.
+plan, a QGroundControl mission per sortie (take-off and landing at home, WGS84, AMSL altitudes: no origin
+needed), a coverage map over the hillshade, the altitude profile with the ground and the mission report.
 
     python examples/real_site.py [--out out/real_site] [--quick]
 """
@@ -19,6 +19,7 @@ from wpcn_opt.core._georef import LocalFrame
 from wpcn_opt.export import GeoreferencedFrame, export_plan
 from wpcn_opt.pipeline import run_pipeline
 from wpcn_opt.plots import plot_altitude_profile, plot_coverage_map, save_figure
+from wpcn_opt.report import write_report
 from wpcn_opt.site import build_site, square_area
 
 DEM = Path(__file__).resolve().parent / "data" / "davosdorf.tif"
@@ -51,10 +52,14 @@ def main():
     print(f"hover points {above.min():.2f}..{above.max():.2f} m above ground (band {scenario.hover_altitude_m}); "
           f"symbolic surface gap bound {scenario.terrain.symbolic_gap_m:g} m")
     plan.save(out / "plan.json")
-    export_plan(plan, "qgc", GeoreferencedFrame(scenario), out / "mission.plan", alt_frame="amsl")
+    # one QGC file per sortie: mission.plan, or mission-1.plan, mission-2.plan ... when the battery asks for more
+    missions = export_plan(plan, "qgc", GeoreferencedFrame(scenario), out / "mission.plan", alt_frame="amsl")
     save_figure(plot_coverage_map(plan), out / "coverage.png")
     save_figure(plot_altitude_profile(plan), out / "profile.png")
-    print(f"wrote area.geojson, scenario.json, plan.json, mission.plan, coverage.png and profile.png to {out}")
+    write_report(plan, out / "report.html")
+    names = ", ".join(Path(p).name for p in missions["paths"])
+    print(f"wrote area.geojson, scenario.json, plan.json, {names}, coverage.png, profile.png and report.html "
+          f"to {out}")
 
 
 if __name__ == "__main__":

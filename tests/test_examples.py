@@ -11,7 +11,9 @@ EXPECTED = {
     "quickstart.py": ["plan.json", "coverage.png", "trajectory.png", "profile.png"],
     "heuristic_vs_refined.py": ["routes-paper-1.png", "routes-paper-4.png", "refined-paper-1.json"],
     "custom_scenario.py": ["scenario.json", "plan.json", "coverage.png"],
-    "real_site.py": ["area.geojson", "scenario.json", "plan.json", "mission.plan", "coverage.png", "profile.png"],
+    # one mission file per sortie: mission.plan alone, or mission-1.plan, mission-2.plan ...
+    "real_site.py": ["area.geojson", "scenario.json", "plan.json", "mission*.plan", "coverage.png", "profile.png",
+                     "report.html"],
 }
 
 
@@ -26,7 +28,8 @@ def test_example_runs_quick(name, tmp_path):
                                                                            **_env()})
     assert res.returncode == 0, res.stderr[-3000:]
     for f in EXPECTED[name]:
-        assert (tmp_path / f).stat().st_size > 0, f
+        found = sorted(tmp_path.glob(f))
+        assert found and all(p.stat().st_size > 0 for p in found), f
     doc = (EXAMPLES / name).read_text().split('"""')[1]
     assert len(doc.strip()) > 40
 

@@ -83,7 +83,9 @@ def test_the_numbers_are_the_plans_own(plan):
     # and the document says so
     text = report_markdown(r)
     assert f"f1 = {o.f1:g} devices covered, f2 = {o.f2:.2f} s, f3 = {o.f3:.2f} m" in text
-    assert f"Energy: {r.energy_j / J_PER_WH:.2f} Wh" in text and "no battery budget set" in text
+    usable = plan.scenario.uav.battery_wh * (1 - plan.scenario.uav.battery_reserve)   # the UAV's own budget
+    assert r.battery_j == pytest.approx(usable * J_PER_WH, rel=1e-12)
+    assert f"Energy: {r.energy_j / J_PER_WH:.2f} Wh" in text and f"battery {usable:.2f} Wh per sortie" in text
     assert f"Devices served: {o.f1:g} of {plan.scenario.n_devices}" in text
     for j in range(plan.scenario.n_hover_points):
         assert f"| {ev.hover_time_s[0, j]:.2f} |" in text
@@ -147,7 +149,7 @@ def test_a_closed_tour_cut_in_two_is_two_sorties(plan):
     assert r.stops[5].arrive_s == pytest.approx(halves[1].climb_m / halves[1].speed_mps)
     assert r.clearance.clearance_m == min(s.clearance.clearance_m for s in r.sorties)
     text = report_markdown(r)
-    assert "over 2 sorties" in text and "no battery budget set" in text
+    assert "over 2 sorties" in text and "battery" in text
     sortie_rows = [ln for ln in text.splitlines() if re.match(r"^\| [12] \| \d", ln) and "(" not in ln]
     assert len(sortie_rows) == 2
 

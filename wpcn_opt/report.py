@@ -107,7 +107,7 @@ class MissionReport:
     unserved: tuple               #: the other devices
     sorties: tuple                #: one ``SortieSummary`` per sortie
     stops: tuple                  #: one ``StopSchedule`` per hold, sortie by sortie
-    battery_j: float | None       #: the battery budget of one sortie, or None where none is set
+    battery_j: float              #: the energy one sortie may use
 
     @property
     def mission_time_s(self) -> float:
@@ -128,14 +128,13 @@ class MissionReport:
 def mission_report(plan: Plan, *, sorties=None, battery_j: float | None = None, title: str | None = None
                    ) -> MissionReport:
     """The report of ``plan`` flown as ``sorties`` (default ``plan.sorties``); ``battery_j`` is the energy one
-    sortie may use (None: no battery budget set)."""
+    sortie may use (default: the UAV's battery less its reserve, ``UAVParams.usable_energy_j``)."""
     sorties = tuple(plan.sorties if sorties is None else sorties)
     if not sorties or not all(isinstance(s, Sortie) for s in sorties):
         raise ValidationError(f"A mission report needs one or more Sortie objects. Got {format_value(sorties)}.")
-    if battery_j is not None:
-        battery_j = check_real(battery_j, "battery_j", owner="mission_report", lo=0.0, lo_open=True,
-                               noun="parameter")
     sc = plan.scenario
+    battery_j = sc.uav.usable_energy_j if battery_j is None else battery_j
+    battery_j = check_real(battery_j, "battery_j", owner="mission_report", lo=0.0, lo_open=True, noun="parameter")
     summaries, stops = [], []
     for number, s in enumerate(sorties, start=1):
         energy = s.energy_j(sc.uav)
@@ -218,8 +217,6 @@ def _xyz(p) -> str:
 
 
 def _battery_text(r: MissionReport) -> str:
-    if r.battery_j is None:
-        return "no battery budget set"
     worst = max(r.sorties, key=lambda s: s.total_j)
     verdict = "within" if worst.total_j <= r.battery_j else "OVER"
     return (f"battery {r.battery_j / J_PER_WH:.2f} Wh per sortie: the most demanding sortie (sortie "
@@ -228,7 +225,7 @@ def _battery_text(r: MissionReport) -> str:
 
 
 def _battery_share(r: MissionReport, s: SortieSummary) -> str:
-    return "-" if r.battery_j is None else f"{100 * s.total_j / r.battery_j:.1f}"
+    return f"{100 * s.total_j / r.battery_j:.1f}"
 
 
 def _clearance_text(r: MissionReport) -> str:
