@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 from ..core._evaluate import CLEARANCE_CHECK_SPACING_M, COVERAGE_MODES
+from ..core._large import LARGE_DEFAULTS, MIN_LARGE_AREA_M
+from ..core._limits import MAX_AREA_EXTENT_M, MAX_DEVICES, MAX_HOVER_POINTS
 from ..core._validation import check_real
 from ._common import (
     add_output,
@@ -15,16 +17,31 @@ from ._common import (
     with_header,
 )
 
+#: Scenario.large parameter -> attribute of the parsed ``scenario`` arguments
+_LARGE_ARGS = {"n_devices": "devices", "n_hover_points": "hover_points", "area_m": "area", "n_clusters": "clusters"}
+
 
 def register(sub) -> None:
-    p = sub.add_parser("scenario", help="write a built-in paper scenario as JSON",
+    p = sub.add_parser("scenario", help="write a built-in paper scenario, or a city-size one, as JSON",
                        description="Write scenario paper-K (K = 1..6) of Pan et al. 2023 with devices drawn on free "
-                                   "ground from --seed.")
-    p.add_argument("name", help="paper-1 .. paper-6")
+                                   "ground from --seed, or 'large': --devices in --clusters clusters on a square of "
+                                   "side --area with paper-style hills scaled to it (docs/scale.md).")
+    p.add_argument("name", help="paper-1 .. paper-6, or large")
     p.add_argument("--seed", type=int, default=0, help="seed of the device positions (default 0)")
+    p.add_argument("--devices", type=int, default=None,
+                   help=f"large: devices, 1..{MAX_DEVICES} (default {LARGE_DEFAULTS['n_devices']})")
+    p.add_argument("--hover-points", type=int, default=None,
+                   help=f"large: hover points M, 1..{MAX_HOVER_POINTS} (default {LARGE_DEFAULTS['n_hover_points']})")
+    p.add_argument("--area", type=float, default=None,
+                   help=f"large: side of the square area in m, {MIN_LARGE_AREA_M:g}..{MAX_AREA_EXTENT_M:g} "
+                        f"(default {LARGE_DEFAULTS['area_m']:g})")
+    p.add_argument("--clusters", type=int, default=None,
+                   help=f"large: device clusters, 1..devices (default {LARGE_DEFAULTS['n_clusters']})")
     add_output(p, help_text="output file ('-': standard output; default: print to standard output)")
     add_quiet(p, help_text="no 'wrote FILE' line")
-    p.set_defaults(handler=_scenario, stdout_ok=True)
+    p.set_defaults(handler=_scenario, stdout_ok=True, flags={"n_devices": "--devices", "n_clusters": "--clusters",
+                                                             "n_hover_points": "--hover-points", "area_m": "--area",
+                                                             "seed": "--seed"})
 
     p = sub.add_parser("evaluate", help="objectives, per-hover-point times and constraint report of a plan",
                        description="Evaluate a plan: f1, f2, f3, the times at each hover point and the constraint "
@@ -51,11 +68,21 @@ def register(sub) -> None:
 
 
 def _scenario(args) -> int:
-    sc = load_scenario(args.name, seed=args.seed) if args.name.startswith("paper-") else None
-    if sc is None:
-        from ..core._errors import ValidationError, format_value
+    from ..core._errors import ValidationError, format_value
+
+    large = {name: getattr(args, attr) for name, attr in _LARGE_ARGS.items()}
+    if args.name == "large":
+        from ..core._scenario import Scenario
+        sc = Scenario.large(**{k: LARGE_DEFAULTS[k] if v is None else v for k, v in large.items()}, seed=args.seed)
+    elif args.name.startswith("paper-"):
+        given = [args.flags[k] for k, v in large.items() if v is not None]
+        if given:
+            raise ValidationError(f"The {', '.join(given)} option(s) of 'scenario' apply to 'large' only. Got "
+                                  f"{format_value(args.name)}.")
+        sc = load_scenario(args.name, seed=args.seed)
+    else:
         raise ValidationError(f"Unknown scenario name {format_value(args.name)}; built-in names are "
-                              f"paper-1 .. paper-6.")
+                              f"paper-1 .. paper-6 and large.")
     emit_json(sc.to_dict(), args.output, args)
     return 0
 

@@ -12,6 +12,7 @@ import numpy as np
 
 from ._errors import ValidationError, format_value
 from ._jsonio import check_header, check_keys
+from ._large import LARGE_DEFAULTS
 from ._limits import (
     MAX_ALTITUDE_M,
     MAX_AREA_EXTENT_M,
@@ -297,6 +298,26 @@ class Scenario:
         kwargs = dict(name=f"paper-{k}", devices_m=devices, n_hover_points=entry["n_hover_points"],
                       obstacles=obstacles, area_x_m=area_x, area_y_m=area_y, altitude_min_m=area["z"][0],
                       altitude_max_m=area["z"][1], coverage_radius_m=20.0, seed=seed)
+        kwargs.update(overrides)
+        return cls(**kwargs)
+
+    @classmethod
+    def large(cls, n_devices: int = LARGE_DEFAULTS["n_devices"],
+              n_hover_points: int = LARGE_DEFAULTS["n_hover_points"], *, area_m: float = LARGE_DEFAULTS["area_m"],
+              n_clusters: int = LARGE_DEFAULTS["n_clusters"], seed: int = 0,
+              free_ground_threshold_m: float = DEFAULT_FREE_GROUND_THRESHOLD_M, **overrides) -> Scenario:
+        """A city-size scenario (docs/scale.md): ``n_devices`` in ``n_clusters`` clusters of varying size and
+        spread on free ground of a square of side ``area_m`` with paper-style Gaussian hills scaled to it
+        (``wpcn_opt.core._large``); every other field is the paper's.  The same seed gives the same scenario."""
+        from ._large import check_large_args, large_devices, large_terrain
+
+        n, m, area, k, seed = check_large_args(n_devices, n_hover_points, area_m, n_clusters, seed)
+        rng = np.random.default_rng(seed)
+        obstacles = large_terrain(area, rng)
+        devices = large_devices(GaussianHills(obstacles), area, n, k, rng,
+                                free_ground_threshold_m=free_ground_threshold_m)
+        kwargs = dict(name=f"large-{n}-{m}", devices_m=devices, n_hover_points=m, obstacles=obstacles,
+                      area_x_m=(0.0, area), area_y_m=(0.0, area), seed=seed)
         kwargs.update(overrides)
         return cls(**kwargs)
 
