@@ -19,10 +19,21 @@ from .core._evaluate import COVERAGE_MODES
 from .core._plan import Plan
 from .core._scenario import Scenario
 from .core._text import elapsed_progress, format_table
-from .core._tour import ORDER_METHODS
+from .core._tour import ORDER_METHODS, TSP_EXACT_MAX
 from .core._validation import check_bool, check_choice, check_int, check_real
 
-__all__ = ["PipelineConfig", "PipelineResult", "run_pipeline", "format_summary"]
+__all__ = ["PipelineConfig", "PipelineResult", "run_pipeline", "format_summary", "SCALE_PATHS",
+           "LARGE_MIN_DEVICES", "LARGE_MIN_HOVER_POINTS", "pipeline_path"]
+
+#: which algorithms the pipeline runs: ``auto`` (by size), ``paper`` (the paper's stages) or ``large`` (the
+#: city-size stages of docs/scale.md)
+SCALE_PATHS = ("auto", "paper", "large")
+#: ``auto`` takes the large path from this many devices: at 10,000 devices the paper's hover search spends
+#: minutes evolving one power per device and the coverage certificate's integer programs stop scaling
+#: (benchmarks/results/scale.md)
+LARGE_MIN_DEVICES = 10_000
+#: ... or above this many hover points, where the exact tour ordering gives way to LKH-3 (``TSP_EXACT_MAX``)
+LARGE_MIN_HOVER_POINTS = 61
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -42,6 +53,11 @@ class PipelineConfig:
     (``heuristics.upaop.ALGORITHMS``, ``heuristics.uttop.ALGORITHMS``, ``STRATEGIES``, ``ORDER_METHODS``,
     ``COVERAGE_MODES``), budgets against the chosen algorithm's parameter table, so
     ``PipelineConfig(route_pop_size=2)`` raises ``ValidationError`` naming the field and its range.
+
+    ``scale`` picks the algorithms (docs/scale.md): ``paper`` the stages above, ``large`` the city-size ones
+    (greedy-disc placement, LP-dual coverage bound, LKH-3 ordering, per-segment waypoints, the power program,
+    FCL verification; hover and route budgets unused), ``auto`` (the default) the large path from
+    ``LARGE_MIN_DEVICES`` devices or ``LARGE_MIN_HOVER_POINTS`` hover points, the paper path below.
 
     ``time_limit_s`` bounds the wall time of each solver call of the tour ordering (HiGHS) and of refine (each
     IPOPT solve); ``None`` leaves only iteration counts binding, so the same seed gives the same numbers on a
@@ -64,6 +80,7 @@ class PipelineConfig:
     coverage_mode: str = "distinct"
     seed: int = 0
     time_limit_s: float | None = 30.0
+    scale: str = "auto"
 
     def __post_init__(self):
         from wpcn_opt.heuristics.upaop import ALGORITHMS as HOVER_ALGORITHMS
@@ -78,6 +95,7 @@ class PipelineConfig:
         check_choice(self.selection, "selection", STRATEGIES, owner=o)
         check_choice(self.order, "order", ORDER_METHODS, owner=o)
         check_choice(self.coverage_mode, "coverage_mode", COVERAGE_MODES, owner=o)
+        check_choice(self.scale, "scale", SCALE_PATHS, owner=o)
         for name in ("refine", "refine_hover", "verify", "coverage_bound"):
             check_bool(getattr(self, name), name, owner=o)
         HOVER_ALGORITHMS.check(self.hover_algorithm, "hover_algorithm", owner=o)
@@ -154,15 +172,29 @@ class PipelineResult:
         }
 
 
+def pipeline_path(scenario: Scenario, config: PipelineConfig) -> str:
+    """``paper`` or ``large``: the path ``config.scale`` takes for ``scenario`` (``auto``: by size)."""
+    if config.scale != "auto":
+        return config.scale
+    large = scenario.n_devices >= LARGE_MIN_DEVICES or scenario.n_hover_points >= LARGE_MIN_HOVER_POINTS
+    return "large" if large else "paper"
+
+
 def run_pipeline(scenario: Scenario, config: PipelineConfig | None = None, *, progress: bool = False,
-                 **overrides) -> PipelineResult:
-    """Plan a mission end to end.  ``overrides`` replace fields of ``config`` (or of the defaults)."""
+                 mapper=None, **overrides) -> PipelineResult:
+    """Plan a mission end to end.  ``overrides`` replace fields of ``config`` (or of the defaults).
+
+    ``mapper(function, items) -> list`` runs the large path's independent per-segment work (default: in this
+    process, in order; ``wpcn_opt.experiments.dask_mapper`` runs it on a Dask cluster with the same result)."""
     from wpcn_opt.heuristics.upaop import certify_coverage, select, solve_hover
     from wpcn_opt.heuristics.uttop import solve_route
 
     if not isinstance(scenario, Scenario):
         raise ValidationError("run_pipeline needs a Scenario (use Scenario.paper(k) or Scenario.from_dict).")
     config = (config or PipelineConfig()).replace(**overrides) if overrides else (config or PipelineConfig())
+    path = pipeline_path(scenario, config)
+    if path == "large":
+        return _run_large(scenario, config, progress=progress, mapper=mapper)
     seconds: dict = {}
 
     t = time.perf_counter()
@@ -214,7 +246,91 @@ def run_pipeline(scenario: Scenario, config: PipelineConfig | None = None, *, pr
 
     return PipelineResult(plan=plan, heuristic_plan=heuristic_plan, config=config, stage_seconds=seconds,
                           hover_result=hover, route_result=route, refine_report=report, verify_result=verdict,
-                          coverage_bound=bound)
+                          coverage_bound=bound, extras={"path": "paper"})
+
+
+def _local_map(function, items) -> list:
+    return [function(item) for item in items]
+
+
+def _run_large(scenario: Scenario, config: PipelineConfig, *, progress: bool, mapper) -> PipelineResult:
+    """The city-size path (docs/scale.md): every stage linear or near-linear in N and M."""
+    from functools import partial
+
+    import numpy as np
+
+    from wpcn_opt.heuristics.upaop import coverage_dual_bound, select, solve_hover
+    from wpcn_opt.heuristics.uttop import segment_chunks
+
+    from .core._tour import order_tour
+
+    mapper = mapper or _local_map
+    seconds: dict = {}
+    t = time.perf_counter()
+    with elapsed_progress("hover: greedy-disc placement", progress):
+        hover = solve_hover(scenario, "greedy-disc", seed=config.seed, coverage_mode=config.coverage_mode)
+        plan = select(hover, config.selection)
+    seconds["hover"] = time.perf_counter() - t
+
+    bound = dual = None
+    if config.coverage_bound and config.coverage_mode == "distinct":
+        t = time.perf_counter()
+        with elapsed_progress("coverage bound: LP dual on the density grid", progress):
+            dual = coverage_dual_bound(scenario)
+        bound = dual.bound
+        seconds["coverage_bound"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    with elapsed_progress("order: tour", progress):
+        perm = order_tour(plan.hover_points, config.order, time_limit_s=config.time_limit_s)
+        plan = plan.replace(hover_points=plan.hover_points[perm], charging_power_w=plan.charging_power_w[perm])
+    seconds["order"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    k = config.n_waypoints if config.route_algorithm is not None else 0
+    if k > 0:
+        with elapsed_progress("route: per-segment waypoints", progress):
+            work = partial(_segment_work, scenario, plan.hover_points, k)
+            parts = mapper(work, segment_chunks(scenario.n_hover_points))
+            w = np.concatenate([p[0] for p in parts])
+        route_prov = {"algorithm": "per-segment", "K": k, "order": config.order, "permutation": perm.tolist(),
+                      "min_clearance_m": float(min(float(p[1].min()) for p in parts))}
+        plan = plan.replace(waypoints=w, provenance={**plan.provenance, "route": route_prov})
+    seconds["route"] = time.perf_counter() - t
+    heuristic_plan = plan
+
+    report = None
+    if config.refine:
+        from wpcn_opt.refine import refine
+        t = time.perf_counter()
+        with elapsed_progress("refine: power program", progress):
+            plan, report = refine(plan, powers=True, waypoints=False, hover=False, max_seconds=config.time_limit_s)
+        seconds["refine"] = time.perf_counter() - t
+
+    verdict = None
+    if config.verify:
+        from wpcn_opt.refine import verify
+        t = time.perf_counter()
+        with elapsed_progress("verify", progress):
+            verdict = verify(plan)
+        seconds["verify"] = time.perf_counter() - t
+
+    why = "scale='large'" if config.scale == "large" else (
+        f"scale='auto': N = {scenario.n_devices} >= {LARGE_MIN_DEVICES} or M = {scenario.n_hover_points} >= "
+        f"{LARGE_MIN_HOVER_POINTS}")
+    path = {"path": "large", "reason": why, "hover": "greedy-disc", "bound": None if dual is None else dual.to_dict(),
+            "order": "lkh-3" if scenario.n_hover_points > TSP_EXACT_MAX and config.order == "tsp" else config.order,
+            "route": "per-segment straight or climb-cruise-descend", "refine": "powers (waypoints NLP off)"}
+    plan = plan.replace(provenance={**plan.provenance, "pipeline": path})
+    return PipelineResult(plan=plan, heuristic_plan=heuristic_plan, config=config, stage_seconds=seconds,
+                          hover_result=hover, route_result=None, refine_report=report, verify_result=verdict,
+                          coverage_bound=bound, extras=path)
+
+
+def _segment_work(scenario, hover_points, k, chunk):
+    """One chunk ``(start, stop)`` of segments' waypoints (a top-level function, so a Dask worker can run it)."""
+    from wpcn_opt.heuristics.uttop import segment_waypoints
+    return segment_waypoints(scenario, hover_points, k, *chunk)
 
 
 def format_summary(s: dict) -> str:

@@ -9,7 +9,7 @@ relaxed grid bound.
 
 from ._archive import Archive
 from ._base import HoverAlgorithm
-from ._baselines import KMeansPlacement, RandomPlacement, UniformPlacement
+from ._baselines import GreedyDiscPlacement, KMeansPlacement, RandomPlacement, UniformPlacement
 from ._cover import (
     DEFAULT_CERTIFY_TIME_LIMIT_S,
     CandidateGrid,
@@ -36,7 +36,17 @@ from ._init import greedy_population, kmeans_population, random_population
 from ._moda import MODA
 from ._mssa import MSSA
 from ._nsga2 import NSGA2, NSGA2KV, NSGA2KVSeed
-from ._placements import PLACEMENTS, grid_layout, kmeans_centres, place, place_kmeans, place_random, place_uniform
+from ._placements import (
+    PLACEMENTS,
+    grid_layout,
+    kmeans_centres,
+    place,
+    place_greedy_disc,
+    place_kmeans,
+    place_random,
+    place_uniform,
+)
+from ._scale import SCALE_GRID_STEP_M, DualBound, coverage_dual_bound, greedy_disc_cover
 from ._select import DEFAULT_TEMS_COVERAGE_FRACTION, STRATEGIES, select
 from ._solve import (
     ALGORITHMS,
@@ -51,7 +61,8 @@ from ._solve import (
 from ._spea2 import SPEA2
 
 __all__ = ["PLACEMENTS", "grid_layout", "kmeans_centres", "place", "place_kmeans", "place_random",
-           "place_uniform",
+           "place_uniform", "place_greedy_disc", "GreedyDiscPlacement", "coverage_dual_bound", "DualBound",
+           "greedy_disc_cover", "SCALE_GRID_STEP_M",
            "solve_hover", "make_algorithm", "ALGORITHMS", "DEFAULT_ALGORITHM", "SEARCH_ALGORITHMS",
            "PLACEMENT_ALGORITHMS", "register_hover_algorithm", "unregister_hover_algorithm",
            "HoverAlgorithm", "NSGA2", "NSGA2KV", "NSGA2KVSeed", "SPEA2", "MODA", "MSSA", "KMeansPlacement",

@@ -10,7 +10,7 @@ import numpy as np
 from ._base import HoverAlgorithm, Run
 from ._placements import PLACEMENTS
 
-__all__ = ["Placement", "KMeansPlacement", "UniformPlacement", "RandomPlacement"]
+__all__ = ["Placement", "KMeansPlacement", "UniformPlacement", "RandomPlacement", "GreedyDiscPlacement"]
 
 
 class Placement(HoverAlgorithm):
@@ -49,3 +49,10 @@ class RandomPlacement(Placement):
     """RS baseline: x, y uniform over the area, z uniform in [Zmin, d_max], no obstacle check, maximum powers."""
 
     name = method = "rs"
+
+
+class GreedyDiscPlacement(Placement):
+    """City-size placement (beyond the paper, docs/scale.md): greedy maximum coverage on a density grid of the
+    devices, lifted over hills, maximum powers; linear in the devices and the grid cells."""
+
+    name = method = "greedy-disc"

@@ -12,7 +12,7 @@ import numpy as np
 from wpcn_opt.core import Plan, Scenario, ValidationError
 from wpcn_opt.core._validation import check_choice, check_int
 
-__all__ = ["kmeans_centres", "grid_layout", "place_kmeans", "place_uniform", "place_random", "PLACEMENTS",
+__all__ = ["kmeans_centres", "grid_layout", "place_kmeans", "place_uniform", "place_random", "place_greedy_disc", "PLACEMENTS",
            "place"]
 
 
@@ -76,7 +76,14 @@ def place_random(scenario: Scenario, *, seed: int = 0, coverage_mode: str = "dis
     return _max_power_plan(scenario, q, coverage_mode, "rs", seed)
 
 
-PLACEMENTS = {"kmeans": place_kmeans, "us": place_uniform, "rs": place_random}
+def place_greedy_disc(scenario: Scenario, *, seed: int = 0, coverage_mode: str = "distinct") -> Plan:
+    """City-size placement (docs/scale.md): greedy maximum coverage on the devices' density grid
+    (``greedy_disc_cover``), lifted over hills, max powers.  Deterministic; ``seed`` is only recorded."""
+    from ._scale import greedy_disc_cover
+    return _max_power_plan(scenario, greedy_disc_cover(scenario), coverage_mode, "greedy-disc", seed)
+
+
+PLACEMENTS = {"kmeans": place_kmeans, "us": place_uniform, "rs": place_random, "greedy-disc": place_greedy_disc}
 
 
 def place(scenario: Scenario, method: str, *, seed: int = 0, coverage_mode: str = "distinct") -> Plan:

@@ -7,7 +7,7 @@ from wpcn_opt.core._budget import PAPER_GENERATIONS, PAPER_POP_SIZE
 from wpcn_opt.core._registry import Registry
 
 from ._base import HoverAlgorithm
-from ._baselines import KMeansPlacement, RandomPlacement, UniformPlacement
+from ._baselines import GreedyDiscPlacement, KMeansPlacement, RandomPlacement, UniformPlacement
 from ._front import HoverResult
 from ._moda import MODA
 from ._mssa import MSSA
@@ -20,7 +20,8 @@ __all__ = ["ALGORITHMS", "DEFAULT_ALGORITHM", "SEARCH_ALGORITHMS", "PLACEMENT_AL
 #: name -> algorithm class (a ``HoverAlgorithm`` whose ``_params`` table lists its keyword-only parameters);
 #: the CLI, ``PipelineConfig`` and experiment files accept every name registered here
 ALGORITHMS = Registry("hover algorithm", HoverAlgorithm, (NSGA2KV, NSGA2KVSeed, NSGA2, SPEA2, MODA, MSSA,
-                                                         KMeansPlacement, UniformPlacement, RandomPlacement))
+                                                         KMeansPlacement, UniformPlacement, RandomPlacement,
+                                                         GreedyDiscPlacement))
 #: the paper's proposed algorithm, the default of ``solve_hover`` and of ``wpcn-opt hover``
 DEFAULT_ALGORITHM = NSGA2KV.name
 #: the paper's algorithms: the searches, then the search-free placements (``uses_budget = False``)

@@ -20,6 +20,7 @@ from ._problem import RouteProblem, normal_start
 from ._pso import PSO
 from ._pso_ngdp import PSONGDP
 from ._repair import finalize_route, route_clearance
+from ._scale import SEGMENTS_PER_CHUNK, segment_chunks, segment_waypoints
 from ._solve import (
     ALGORITHMS,
     DEFAULT_ALGORITHM,
@@ -40,4 +41,4 @@ __all__ = ["solve_route", "route_hover_points", "RouteResult", "ALGORITHMS", "DE
            "RouteProblem", "RouteAlgorithm", "COMMON_PARAMS", "INITS", "SearchOutcome", "PSONGDP", "PSO", "DE", "GA",
            "CS", "FA",
            "pretreat", "Slabs", "slab_index", "normal_start", "escape_obstacles", "max_escape_rounds",
-           "finalize_route", "route_clearance", "order_tour", "tsp_tour", "tour_length", "ORDER_METHODS"]
+           "finalize_route", "route_clearance", "segment_waypoints", "segment_chunks", "SEGMENTS_PER_CHUNK", "order_tour", "tsp_tour", "tour_length", "ORDER_METHODS"]

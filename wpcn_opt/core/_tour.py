@@ -11,7 +11,9 @@ shortens that bound.
 (degree constraints plus Dantzig-Fulkerson-Johnson subtour cuts added until the solution is one tour) solved
 by HiGHS through ``scipy.optimize.milp``.  Should HiGHS fail or hit its time limit, the best of 2-opt + Or-opt
 local searches from nearest-neighbour starts is returned instead (a local optimum, flagged by ``exact=False``
-in :func:`tsp_tour`).
+in :func:`tsp_tour`).  Beyond ``TSP_EXACT_MAX`` hover points (city-size scenarios, docs/scale.md) the tour comes
+from LKH-3 (Helsgaun's Lin-Kernighan heuristic, through the ``elkai`` package of the ``scale`` extra) on the
+distance matrix in whole millimetres: not proven optimal, deterministic (LKH's fixed seed), seconds for M = 500.
 """
 
 from __future__ import annotations
@@ -19,13 +21,20 @@ from __future__ import annotations
 import numpy as np
 
 from ._evaluate import tour_length_m
+from ._optional import OptionalModule
 from ._validation import check_array, check_choice, check_real
 
-__all__ = ["order_tour", "tsp_tour", "tour_length", "ORDER_METHODS", "HELD_KARP_MAX"]
+__all__ = ["order_tour", "tsp_tour", "tour_length", "ORDER_METHODS", "HELD_KARP_MAX", "TSP_EXACT_MAX", "LKH_RUNS"]
 
 ORDER_METHODS = ("as-is", "tsp")
 #: largest M solved by Held-Karp (2^(M-1) (M-1) states); larger M goes to the integer program
 HELD_KARP_MAX = 12
+#: largest M ordered exactly (Held-Karp, then the integer program, seconds at M = 40); larger M goes to LKH-3
+TSP_EXACT_MAX = 60
+#: LKH-3 runs (restarts) per tour: one is within 0.01% of ten on 500 random points in 5 km, 4 s against 26 s
+LKH_RUNS = 1
+
+elkai = OptionalModule("elkai", extra="scale", purpose=f"Ordering more than {TSP_EXACT_MAX} hover points")
 
 
 def tour_length(points, order=None) -> float:
@@ -201,8 +210,8 @@ def _local_search(p, d, starts=8):
 
 def tsp_tour(points, *, time_limit_s: float | None = 30.0) -> tuple[np.ndarray, bool]:
     """(order, exact): a shortest closed tour through ``points`` (M, d) starting at 0, and whether it is proven
-    optimal (False only when the integer program failed or ran out of ``time_limit_s`` and local search stood
-    in).  ``time_limit_s=None``: no time limit, so the result depends on the points alone, never on the
+    optimal (False when the integer program failed or ran out of ``time_limit_s`` and local search stood in, and
+    for more than ``TSP_EXACT_MAX`` points, which LKH-3 orders).  ``time_limit_s=None``: no time limit, so the result depends on the points alone, never on the
     machine's speed.  A proven optimum is returned as is: no local search can shorten it."""
     p = np.asarray(points, dtype=float)
     m = p.shape[0]
@@ -211,6 +220,9 @@ def tsp_tour(points, *, time_limit_s: float | None = 30.0) -> tuple[np.ndarray, 
     d = np.sqrt(((p[:, None, :] - p[None, :, :]) ** 2).sum(-1))
     if m <= HELD_KARP_MAX:
         return _canonical(_held_karp(d)), True
+    if m > TSP_EXACT_MAX:
+        tour = elkai.DistanceMatrix(np.rint(d * 1000.0).astype(np.int64).tolist()).solve_tsp(runs=LKH_RUNS)
+        return _canonical(np.asarray(tour[:-1])), False
     order = _milp(d, time_limit_s)
     if order is not None:
         return _canonical(order), True

@@ -1,0 +1,281 @@
+"""The hover stage and its coverage bound at city size (docs/scale.md): a density grid of the devices, a greedy
+maximum-coverage placement on it, and an LP-dual upper bound of distinct coverage, all in time and memory linear
+in the devices and the grid cells (no device x hover or candidate x device table is ever built).
+
+Grid: square cells ``step`` wide over the area (padded), ``hist`` the devices per cell.  Every disc of radius
+``rho`` centred in cell g holds at most ``C_g``, the devices of the cells whose centres lie within
+``R = rho + sqrt(2) step`` of g's centre (a centre moves at most ``step / sqrt(2)`` inside its cell, and so does a
+device).  ``D_i``, the largest ``C_g`` over the cells within ``R`` of device i's cell, is then at least the size
+of every disc that contains device i.
+
+Bound (``coverage_dual_bound``): the linear relaxation of maximum coverage with M discs, maximise sum x_i s.t.
+x_i <= sum_{S ∋ i} y_S, x_i <= 1, sum y_S <= M, has for every ``lam >= 0`` the dual point
+``w_i = min(1, lam / D_i)``, ``u_i = 1 - w_i``: for every disc S, sum_{i in S} w_i <= lam |S| / min_{i in S} D_i
+<= lam.  So ``M lam + sum_i max(0, 1 - lam / D_i)`` bounds the optimum for every ``lam``; the function is convex
+and piecewise linear with kinks at the ``D_i``, and its least value is the bound.  The discs are those of
+radius ``rho = sqrt(d_max^2 - Zmin^2)`` (``d_max`` for heights above ground) centred anywhere: every feasible
+hover point covers a subset of one (the relaxation of ``certify_coverage``), so no plan covers more.  On
+isolated clusters that each fit one disc the bound is the exact optimum (the M largest clusters).
+
+Placement (``greedy_disc_cover``): M times, the cell whose disc (radius ``rho``, cell centres) holds the most
+uncovered devices; the hover point goes to its centre, lifted over the hills like every placement, and the
+devices it really covers there (the evaluator's test: ``d_ij <= d_max`` and ``R_ij >= R_th`` at ``Pt_max``) are
+removed from the grid, whose counts are updated in a window around it.  Deterministic (ties: the first cell).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import fftconvolve
+from scipy.spatial import cKDTree
+
+from wpcn_opt.core import Scenario, achievable_rate_bps, channel_gain
+from wpcn_opt.core._physics import ground_coverage_radius_m, squared_distance_m2
+from wpcn_opt.core._validation import check_int, check_real
+
+__all__ = ["DensityGrid", "DualBound", "coverage_dual_bound", "greedy_disc_cover", "SCALE_GRID_STEP_M",
+           "SCALE_MAX_GRID_CELLS", "DUAL_ITERATIONS"]
+
+#: cell width of the density grid, m: a tenth of the paper's coverage radius (20 m); the bound's disc grows by
+#: sqrt(2) step (about 2.8 m on 19.4 m)
+SCALE_GRID_STEP_M = 2.0
+#: most cells of the density grid (a float64 array of 128 MB); a larger area gets wider cells
+SCALE_MAX_GRID_CELLS = 16_000_000
+#: proportional-fitting rounds of the dual point (each one FFT over the grid); the bound falls by less than
+#: 0.5% per round after about 20 on clustered city fields (benchmarks/results/scale.md)
+DUAL_ITERATIONS = 20
+#: devices whose disc footprint is gathered at once (bounds the work arrays to about 100 MB)
+_CHUNK = 200_000
+
+
+def _disc_offsets(radius_cells: float) -> np.ndarray:
+    """(K, 2) integer cell offsets (a, b) with a^2 + b^2 <= radius_cells^2."""
+    r = int(np.floor(radius_cells + 1e-9))
+    a, b = np.meshgrid(np.arange(-r, r + 1), np.arange(-r, r + 1), indexing="ij")
+    keep = a * a + b * b <= radius_cells * radius_cells + 1e-9
+    return np.column_stack([a[keep], b[keep]])
+
+
+def _disc_kernel(radius_cells: float) -> np.ndarray:
+    off = _disc_offsets(radius_cells)
+    r = int(np.abs(off).max()) if len(off) else 0
+    k = np.zeros((2 * r + 1, 2 * r + 1))
+    k[off[:, 0] + r, off[:, 1] + r] = 1.0
+    return k
+
+
+def _disc_sum(field: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+    """Sum of ``field`` over the disc ``kernel`` around every cell (same shape), as exact integers."""
+    return np.rint(fftconvolve(field, kernel, mode="same"))
+
+
+class DensityGrid:
+    """Devices per cell of a square grid ``step_m`` wide over the area, padded by ``pad_m`` on every side."""
+
+    def __init__(self, scenario: Scenario, step_m: float, pad_m: float):
+        (x0, x1), (y0, y1) = scenario.area_x_m, scenario.area_y_m
+        step = max(float(step_m), float(np.sqrt((x1 - x0 + 2 * pad_m) * (y1 - y0 + 2 * pad_m)
+                                               / SCALE_MAX_GRID_CELLS)))
+        self.step_m = step
+        self.x0, self.y0 = x0 - pad_m, y0 - pad_m
+        self.nx = int(np.ceil((x1 - x0 + 2 * pad_m) / step)) + 1
+        self.ny = int(np.ceil((y1 - y0 + 2 * pad_m) / step)) + 1
+        d = scenario.devices_m
+        self.ix, self.iy = self.cell_of(d[:, 0], d[:, 1])
+        self.hist = np.zeros((self.nx, self.ny))
+        np.add.at(self.hist, (self.ix, self.iy), 1.0)
+
+    def cell_of(self, x, y) -> tuple[np.ndarray, np.ndarray]:
+        ix = np.clip(np.floor((np.asarray(x) - self.x0) / self.step_m).astype(np.int64), 0, self.nx - 1)
+        iy = np.clip(np.floor((np.asarray(y) - self.y0) / self.step_m).astype(np.int64), 0, self.ny - 1)
+        return ix, iy
+
+    def centre(self, ix, iy) -> np.ndarray:
+        return np.column_stack([self.x0 + (np.ravel(ix) + 0.5) * self.step_m,
+                                self.y0 + (np.ravel(iy) + 0.5) * self.step_m])
+
+
+def _bound_radius_m(scenario: Scenario) -> float:
+    """Horizontal radius of the largest disc any hover point covers (the relaxation's disc)."""
+    if scenario.above_ground:
+        return float(scenario.coverage_radius_m)
+    return float(ground_coverage_radius_m(scenario.hover_altitude_m[0], scenario.coverage_radius_m))
+
+
+@dataclass(frozen=True)
+class DualBound:
+    """An upper bound of the distinct devices M hover points can cover (``coverage_dual_bound``)."""
+
+    bound: int            #: no plan covers more devices (distinct mode)
+    lam: float            #: the dual multiplier of the cardinality constraint reaching it
+    grid_step_m: float
+    radius_m: float       #: rho, the relaxation's disc radius
+    seconds: float
+
+    def to_dict(self) -> dict:
+        return {"method": "lp-dual", "bound": self.bound, "lam": self.lam, "grid_step_m": self.grid_step_m,
+                "radius_m": self.radius_m, "seconds": self.seconds}
+
+
+def _gather_max(field: np.ndarray, cx: np.ndarray, cy: np.ndarray, off: np.ndarray) -> np.ndarray:
+    """For each cell (cx, cy): the largest ``field`` over the cells at the offsets ``off`` from it."""
+    out = np.empty(cx.size)
+    per = max(1, _CHUNK // len(off))
+    nx, ny = field.shape
+    for a0 in range(0, cx.size, per):
+        sl = slice(a0, a0 + per)
+        jx = np.clip(cx[sl, None] + off[None, :, 0], 0, nx - 1)
+        jy = np.clip(cy[sl, None] + off[None, :, 1], 0, ny - 1)
+        out[sl] = field[jx, jy].max(axis=1)
+    return out
+
+
+def _device_stencil(grid: DensityGrid, devices_m: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """(cells, starts): for each device, the flat indices of the cells whose centres lie within ``radius_m`` of it
+    (exact distances), concatenated device after device; device i's run starts at ``starts[i]``."""
+    s = grid.step_m
+    off = _disc_offsets(radius_m / s + 1.5)
+    per = max(1, _CHUNK // len(off))
+    runs, lengths = [], []
+    for a0 in range(0, len(devices_m), per):
+        d = devices_m[a0:a0 + per]
+        ix, iy = grid.cell_of(d[:, 0], d[:, 1])
+        jx = ix[:, None] + off[None, :, 0]
+        jy = iy[:, None] + off[None, :, 1]
+        cxm = grid.x0 + (jx + 0.5) * s - d[:, :1]
+        cym = grid.y0 + (jy + 0.5) * s - d[:, 1:]
+        ok = (cxm * cxm + cym * cym <= radius_m * radius_m) & (jx >= 0) & (jx < grid.nx) & (jy >= 0) & (jy < grid.ny)
+        runs.append((jx * grid.ny + jy)[ok].astype(np.int32 if grid.nx * grid.ny < 2**31 else np.int64))
+        lengths.append(ok.sum(1))
+    lengths = np.concatenate(lengths)
+    return np.concatenate(runs), np.concatenate([[0], np.cumsum(lengths)[:-1]])
+
+
+def coverage_dual_bound(scenario: Scenario, *, n_hover_points: int | None = None,
+                        grid_step_m: float = SCALE_GRID_STEP_M, iterations: int = DUAL_ITERATIONS) -> DualBound:
+    """The LP-dual upper bound of distinct coverage (module docstring), in O(iterations x N x (rho / step)^2)."""
+    t0 = time.perf_counter()
+    sc = scenario
+    m = sc.n_hover_points if n_hover_points is None else check_int(
+        n_hover_points, "n_hover_points", owner="coverage_dual_bound", lo=1)
+    step = check_real(grid_step_m, "grid_step_m", owner="coverage_dual_bound", lo=0.1, hi=100.0)
+    iterations = check_int(iterations, "iterations", owner="coverage_dual_bound", lo=0, hi=10_000)
+    rho = _bound_radius_m(sc)
+    grid = DensityGrid(sc, step, pad_m=rho + 4 * step)
+    s = grid.step_m
+    reach = (rho + s / np.sqrt(2.0)) * (1 + 1e-9) + 1e-9     # a disc centred in cell g lies within this of g
+    cells, starts = _device_stencil(grid, sc.devices_m, reach)
+    n_cells = grid.nx * grid.ny
+    n = sc.n_devices
+
+    def disc_sums(w):
+        """Every cell's sum of w over the devices within ``reach`` of its centre: >= w(S) for every disc S
+        centred in the cell."""
+        return np.bincount(cells, weights=np.repeat(w, np.diff(np.append(starts, cells.size))), minlength=n_cells)
+
+    def largest_holding(sums):
+        """Per device: the largest disc sum of a cell within ``reach`` (every disc holding the device)."""
+        return np.maximum.reduceat(sums[cells], starts)
+
+    def value(w):
+        """sum (1 - w_i) + M t with t the largest disc sum (checked, not assumed): an upper bound for any
+        0 <= w <= 1."""
+        sums = disc_sums(w)
+        return n - float(w.sum()) + m * (float(sums.max()) * (1 + 1e-9) + 1e-9), sums
+
+    d = np.maximum(largest_holding(disc_sums(np.ones(n))), 1.0)    # D_i
+    # the closed-form start: w_i = min(1, lam / D_i), best lam at 0 or at a kink D_k
+    ds = np.sort(d)
+    inv_suffix = np.concatenate([np.cumsum((1.0 / ds)[::-1])[::-1], [0.0]])
+    lams = np.concatenate([[0.0], ds])
+    above = np.searchsorted(ds, lams, side="right")
+    closed = m * lams + (n - above) - lams * inv_suffix[above]
+    k = int(np.argmin(closed))
+    best, lam = min(float(closed[k]), float(n)), float(lams[k])
+    if lam > 0:
+        # proportional fitting at the same lam: w_i <- min(1, w_i lam / largest disc sum holding i) keeps every
+        # disc sum <= lam and raises the packing, so the bound only falls
+        w = np.minimum(1.0, lam / d)
+        for _ in range(iterations):
+            bound, sums = value(w)
+            best = min(best, bound)
+            w = np.minimum(1.0, w * lam / np.maximum(largest_holding(sums), 1e-12))
+        best = min(best, value(w)[0])
+    bound = min(int(np.floor(best + 1e-6)), n)
+    return DualBound(bound=bound, lam=lam, grid_step_m=s, radius_m=rho, seconds=time.perf_counter() - t0)
+
+
+def _covers(scenario: Scenario, tree: cKDTree, p: np.ndarray, radius: float) -> np.ndarray:
+    """Indices of the devices hover point ``p`` (3,) covers by the evaluator's test at ``Pt_max``."""
+    sc = scenario
+    idx = np.asarray(tree.query_ball_point(p[:2], radius + 1e-6), dtype=np.int64)
+    if idx.size == 0:
+        return idx
+    dev = sc.devices_m[idx]
+    zr = p[2] - sc.devices_z_m[idx] if sc.above_ground else np.full(idx.size, p[2])
+    d2 = squared_distance_m2(dev[:, 0] - p[0], dev[:, 1] - p[1], zr)
+    ok = d2 <= sc.coverage_radius_m ** 2
+    gain = channel_gain(zr, np.sqrt(d2), sc.radio)
+    ok &= achievable_rate_bps(sc.power.device_w[1], gain, sc.radio) >= sc.radio.rate_min_bps
+    return idx[ok]
+
+
+def greedy_disc_cover(scenario: Scenario, *, grid_step_m: float = SCALE_GRID_STEP_M) -> np.ndarray:
+    """(M, 3) hover points placed greedily on the density grid (module docstring).  When every device is covered
+    before M points are placed, the rest repeat the last point (no device left to serve elsewhere)."""
+    sc = scenario
+    m = sc.n_hover_points
+    step = check_real(grid_step_m, "grid_step_m", owner="greedy_disc_cover", lo=0.1, hi=100.0)
+    rho = _bound_radius_m(sc)
+    grid = DensityGrid(sc, step, pad_m=0.0)
+    s = grid.step_m
+    kernel = _disc_kernel(rho / s)
+    r = kernel.shape[0] // 2
+    hist = grid.hist.copy()
+    gain = _disc_sum(hist, kernel)
+    # cells whose lifted hover point would stand above the ceiling cannot hold one
+    xy = grid.centre(*np.meshgrid(np.arange(grid.nx), np.arange(grid.ny), indexing="ij"))
+    inside = ((xy[:, 0] <= sc.area_x_m[1]) & (xy[:, 1] <= sc.area_y_m[1])).reshape(grid.nx, grid.ny)
+    gain[~inside] = -1.0
+    live = np.flatnonzero(gain.ravel() > 0)
+    z_lo, z_hi = sc.hover_z_bounds_m(xy[live, 0], xy[live, 1])
+    z_live = np.maximum(z_lo, sc.terrain.height(xy[live, 0], xy[live, 1]) + sc.clearance_m)
+    flat = gain.reshape(-1)
+    flat[live[z_live > z_hi + 1e-12]] = -1.0
+    tree = cKDTree(sc.devices_m)
+    covered = np.zeros(sc.n_devices, dtype=bool)
+    out = []
+    while len(out) < m:
+        c = int(np.argmax(flat))
+        if flat[c] <= 0:
+            break
+        gx, gy = divmod(c, grid.ny)
+        p = xy[c]
+        zlo, zhi = sc.hover_z_bounds_m(p[:1], p[1:])
+        z = float(np.clip(max(float(zlo[0]), float(sc.terrain.height(p[:1], p[1:])[0]) + sc.clearance_m),
+                          zlo[0], zhi[0]))
+        q = np.array([p[0], p[1], z])
+        reach = sc.coverage_radius_m if sc.above_ground else float(ground_coverage_radius_m(z, sc.coverage_radius_m))
+        new = _covers(sc, tree, q, reach)
+        new = new[~covered[new]]
+        if new.size == 0:  # the cell's devices are out of reach at its lifted altitude: never again
+            flat[c] = -1.0
+            continue
+        out.append(q)
+        covered[new] = True
+        np.subtract.at(hist, (grid.ix[new], grid.iy[new]), 1.0)
+        # recount the window whose discs hold a removed device
+        x0, x1 = max(int(grid.ix[new].min()) - r, 0), min(int(grid.ix[new].max()) + r + 1, grid.nx)
+        y0, y1 = max(int(grid.iy[new].min()) - r, 0), min(int(grid.iy[new].max()) + r + 1, grid.ny)
+        a0, a1 = max(x0 - r, 0), min(x1 + r, grid.nx)
+        b0, b1 = max(y0 - r, 0), min(y1 + r, grid.ny)
+        local = _disc_sum(hist[a0:a1, b0:b1], kernel)[x0 - a0:x1 - a0, y0 - b0:y1 - b0]
+        win = gain[x0:x1, y0:y1]
+        gain[x0:x1, y0:y1] = np.where(win < 0, win, local)
+    if not out:  # no cell covers a device: one point at the area's centre, at the ceiling
+        out = [np.array([np.mean(sc.area_x_m), np.mean(sc.area_y_m), sc.hover_altitude_m[1]])]
+    q = np.array(out)
+    return np.concatenate([q, np.repeat(q[-1:], m - len(q), axis=0)])[:m]

@@ -1,0 +1,78 @@
+"""The route stage at city size (docs/scale.md): each segment's waypoints on their own, independent of every
+other segment, so any subset of segments can be computed anywhere (a Dask worker) and the results put together
+give the same route bit for bit.
+
+Segment j, ``q_j -> q_{j+1}``, gets its K waypoints on the straight line (``straight_waypoints``) when every piece
+clears the terrain by ``clearance_m`` plus the sagitta allowance of the dense check (as ``finalize_route``
+asks); otherwise the climb-cruise-descend route (``climb_cruise_descend``): a vertical climb above q_j, level
+flight at the least altitude clearing the ground under the line by the same margin plus
+``DEFAULT_REPAIR_BUFFER_M``, a vertical descent onto q_{j+1}.  A segment whose cruise altitude lies above the
+ceiling raises ``RouteNotFound`` naming it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wpcn_opt.core import CLEARANCE_CHECK_SPACING_M, sagitta_dip_m, segment_clearance_m
+from wpcn_opt.core._waypoints import climb_cruise_descend, cruise_altitude_m, straight_waypoints
+
+from ._errors import RouteNotFound
+from ._repair import DEFAULT_REPAIR_BUFFER_M
+
+__all__ = ["segment_waypoints", "segment_chunks", "SEGMENTS_PER_CHUNK"]
+
+#: segments per unit of work handed to a worker (about a second of clearance checks on the large terrain)
+SEGMENTS_PER_CHUNK = 64
+
+
+def segment_chunks(n_segments: int, size: int = SEGMENTS_PER_CHUNK) -> list[tuple[int, int]]:
+    """``[start, stop)`` ranges of at most ``size`` segments covering ``0 .. n_segments - 1`` in order."""
+    return [(a, min(a + size, n_segments)) for a in range(0, n_segments, size)]
+
+
+def segment_waypoints(scenario, hover_points, K: int, start: int, stop: int,
+                      spacing_m: float = CLEARANCE_CHECK_SPACING_M) -> tuple[np.ndarray, np.ndarray]:
+    """(waypoints (stop - start, K, 3), least clearance of each segment) of segments ``start .. stop - 1`` of the
+    closed tour through ``hover_points`` (M, 3)."""
+    terrain = scenario.terrain
+    q = np.asarray(hover_points, dtype=float)
+    m = q.shape[0]
+    j = np.arange(start, stop)
+    a, b = q[j], q[(j + 1) % m]
+    zmax = scenario.waypoint_altitude_m[1]
+    dip = sagitta_dip_m(terrain.curvature_bound(), spacing_m)
+    need = scenario.clearance_m + dip
+
+    def clearance(a, b, w):
+        nodes = np.concatenate([a[:, None], w, b[:, None]], axis=1)
+        return segment_clearance_m(terrain, nodes[:, :-1], nodes[:, 1:], spacing_m)
+
+    w = straight_waypoints(q, K)[j]
+    cl = clearance(a, b, w)
+    # an end with less room than the allowance can only be held to clearance_m itself (its hover point is exact)
+    room = np.concatenate([a[:, None, 2] - terrain.height(a[:, 0], a[:, 1])[:, None],
+                           b[:, None, 2] - terrain.height(b[:, 0], b[:, 1])[:, None]], axis=1)
+    thr = np.full(cl.shape, need)
+    thr[:, 0] = np.where(room[:, 0] < need, scenario.clearance_m, need)
+    thr[:, -1] = np.where(room[:, 1] < need, scenario.clearance_m, need)
+    bad = np.flatnonzero((cl < thr).any(axis=1))
+    if bad.size and K >= 2:
+        z = cruise_altitude_m(terrain, a[bad], b[bad], above_m=need + DEFAULT_REPAIR_BUFFER_M, spacing_m=spacing_m)
+        frac = np.concatenate([[0.0], np.linspace(0.0, 1.0, K)[1:-1], [1.0]]) if K > 2 else np.array([0.0, 1.0])
+        over = np.flatnonzero(z > zmax + 1e-9)
+        if over.size:
+            i = int(over[0])
+            s = int(j[bad[i]])
+            raise RouteNotFound(f"No collision-free route found for segment {s} (hover point {s} -> {(s + 1) % m}): "
+                                f"the ground under it needs a cruise altitude of {float(z[i]):.4g} m, above Zmax = "
+                                f"{zmax:g} m.", segment=s, clearance_m=float(cl[bad[i]].min()))
+        w[bad] = climb_cruise_descend(a[bad], b[bad], z, frac)
+        cl[bad] = clearance(a[bad], b[bad], w[bad])
+    worst = np.flatnonzero((cl < thr).any(axis=1))
+    if worst.size:
+        s = int(j[worst[0]])
+        raise RouteNotFound(f"No collision-free route found for segment {s}: it comes {float(cl[worst[0]].min()):.3g} "
+                            f"m from the terrain, below the clearance margin {scenario.clearance_m:g} m (K = {K}).",
+                            segment=s, clearance_m=float(cl[worst[0]].min()))
+    return w, cl.min(axis=1)
