@@ -12,8 +12,8 @@ import numpy as np
 from wpcn_opt.core import Plan, Scenario, ValidationError
 from wpcn_opt.core._validation import check_choice, check_int
 
-__all__ = ["kmeans_centres", "grid_layout", "place_kmeans", "place_uniform", "place_random", "place_greedy_disc", "PLACEMENTS",
-           "place"]
+__all__ = ["kmeans_centres", "grid_layout", "place_kmeans", "place_uniform", "place_random", "place_greedy_disc",
+           "PLACEMENTS", "place"]
 
 
 def kmeans_centres(scenario: Scenario, seed: int, n_init: int = 1) -> np.ndarray:

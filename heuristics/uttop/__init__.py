@@ -41,4 +41,5 @@ __all__ = ["solve_route", "route_hover_points", "RouteResult", "ALGORITHMS", "DE
            "RouteProblem", "RouteAlgorithm", "COMMON_PARAMS", "INITS", "SearchOutcome", "PSONGDP", "PSO", "DE", "GA",
            "CS", "FA",
            "pretreat", "Slabs", "slab_index", "normal_start", "escape_obstacles", "max_escape_rounds",
-           "finalize_route", "route_clearance", "segment_waypoints", "segment_chunks", "SEGMENTS_PER_CHUNK", "order_tour", "tsp_tour", "tour_length", "ORDER_METHODS"]
+           "finalize_route", "route_clearance", "segment_waypoints", "segment_chunks", "SEGMENTS_PER_CHUNK",
+           "order_tour", "tsp_tour", "tour_length", "ORDER_METHODS"]

@@ -211,8 +211,9 @@ def _local_search(p, d, starts=8):
 def tsp_tour(points, *, time_limit_s: float | None = 30.0) -> tuple[np.ndarray, bool]:
     """(order, exact): a shortest closed tour through ``points`` (M, d) starting at 0, and whether it is proven
     optimal (False when the integer program failed or ran out of ``time_limit_s`` and local search stood in, and
-    for more than ``TSP_EXACT_MAX`` points, which LKH-3 orders).  ``time_limit_s=None``: no time limit, so the result depends on the points alone, never on the
-    machine's speed.  A proven optimum is returned as is: no local search can shorten it."""
+    for more than ``TSP_EXACT_MAX`` points, which LKH-3 orders).  ``time_limit_s=None``: no time limit, so the
+    result depends on the points alone, never on the machine's speed.  A proven optimum is returned as is: no
+    local search can shorten it."""
     p = np.asarray(points, dtype=float)
     m = p.shape[0]
     if m <= 3:
