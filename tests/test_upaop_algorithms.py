@@ -44,7 +44,7 @@ def test_same_seed_same_front(sc, runs, algorithm):
         np.testing.assert_array_equal(a.device_power_w, b.device_power_w)
 
 
-@pytest.mark.parametrize("algorithm", [a for a in ALGORITHMS if a != "us"])
+@pytest.mark.parametrize("algorithm", [a for a in ALGORITHMS if ALGORITHMS[a].uses_seed])
 def test_different_seeds_differ(runs, algorithm):
     a, b = runs[(algorithm, 0)], runs[(algorithm, 1)]
     qa = np.concatenate([p.hover_points.ravel() for p in a.plans])
@@ -52,8 +52,11 @@ def test_different_seeds_differ(runs, algorithm):
     assert qa.shape != qb.shape or not np.allclose(qa, qb)
 
 
-def test_us_is_deterministic_whatever_the_seed(runs):
-    np.testing.assert_array_equal(runs[("us", 0)].plans[0].hover_points, runs[("us", 1)].plans[0].hover_points)
+@pytest.mark.parametrize("algorithm", [a for a in ALGORITHMS if not ALGORITHMS[a].uses_seed])
+def test_deterministic_placements_ignore_the_seed(runs, algorithm):
+    assert algorithm in ("us", "greedy-disc")
+    np.testing.assert_array_equal(runs[(algorithm, 0)].plans[0].hover_points,
+                                  runs[(algorithm, 1)].plans[0].hover_points)
 
 
 @pytest.mark.parametrize("algorithm", list(ALGORITHMS))

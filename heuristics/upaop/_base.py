@@ -49,6 +49,8 @@ class HoverAlgorithm(Parameterised):
     name = "?"
     #: False for the search-free placements, whose front does not depend on ``pop_size`` and ``generations``
     uses_budget = True
+    #: False for the deterministic placements (US, greedy-disc), whose result does not depend on the seed
+    uses_seed = True
     _params = {
         "pop_size": integer(PAPER_POP_SIZE, 4, 100_000),
         "generations": integer(PAPER_GENERATIONS, 1, 1_000_000),

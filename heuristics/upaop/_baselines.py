@@ -43,6 +43,7 @@ class UniformPlacement(Placement):
     """US baseline: a regular grid of cell centres at z = Zmin (lifted over hills), maximum powers."""
 
     name = method = "us"
+    uses_seed = False
 
 
 class RandomPlacement(Placement):
@@ -56,3 +57,4 @@ class GreedyDiscPlacement(Placement):
     devices, lifted over hills, maximum powers; linear in the devices and the grid cells."""
 
     name = method = "greedy-disc"
+    uses_seed = False

@@ -248,19 +248,29 @@ def greedy_disc_cover(scenario: Scenario, *, grid_step_m: float = SCALE_GRID_STE
     tree = cKDTree(sc.devices_m)
     covered = np.zeros(sc.n_devices, dtype=bool)
     out = []
+    def lifted(p):
+        zlo, zhi = sc.hover_z_bounds_m(p[:1], p[1:])
+        z = float(np.clip(max(float(zlo[0]), float(sc.terrain.height(p[:1], p[1:])[0]) + sc.clearance_m),
+                          zlo[0], zhi[0]))
+        reach = sc.coverage_radius_m if sc.above_ground else float(ground_coverage_radius_m(z, sc.coverage_radius_m))
+        q = np.array([p[0], p[1], z])
+        new = _covers(sc, tree, q, reach)
+        return q, new[~covered[new]]
+
     while len(out) < m:
         c = int(np.argmax(flat))
         if flat[c] <= 0:
             break
         gx, gy = divmod(c, grid.ny)
-        p = xy[c]
-        zlo, zhi = sc.hover_z_bounds_m(p[:1], p[1:])
-        z = float(np.clip(max(float(zlo[0]), float(sc.terrain.height(p[:1], p[1:])[0]) + sc.clearance_m),
-                          zlo[0], zhi[0]))
-        q = np.array([p[0], p[1], z])
-        reach = sc.coverage_radius_m if sc.above_ground else float(ground_coverage_radius_m(z, sc.coverage_radius_m))
-        new = _covers(sc, tree, q, reach)
-        new = new[~covered[new]]
+        # the cell's centre, the centre of the plateau of equally good cells around it, and the centroid of the
+        # uncovered devices its disc holds: the one covering most (cell counts place devices at cell centres)
+        x0, x1, y0, y1 = max(gx - r, 0), min(gx + r + 1, grid.nx), max(gy - r, 0), min(gy + r + 1, grid.ny)
+        px, py = np.nonzero(gain[x0:x1, y0:y1] == flat[c])
+        tries = [xy[c], grid.centre(px + x0, py + y0).mean(axis=0)]
+        first = lifted(xy[c])
+        if first[1].size:
+            tries.append(sc.devices_m[first[1]].mean(axis=0))
+        q, new = max((lifted(p) for p in tries), key=lambda t: t[1].size)
         if new.size == 0:  # the cell's devices are out of reach at its lifted altitude: never again
             flat[c] = -1.0
             continue

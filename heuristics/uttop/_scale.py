@@ -20,10 +20,47 @@ from wpcn_opt.core._waypoints import climb_cruise_descend, cruise_altitude_m, st
 from ._errors import RouteNotFound
 from ._repair import DEFAULT_REPAIR_BUFFER_M
 
-__all__ = ["segment_waypoints", "segment_chunks", "SEGMENTS_PER_CHUNK"]
+__all__ = ["segment_waypoints", "segment_chunks", "SEGMENTS_PER_CHUNK", "DETOUR_FACTORS"]
 
 #: segments per unit of work handed to a worker (about a second of clearance checks on the large terrain)
 SEGMENTS_PER_CHUNK = 64
+
+
+#: lateral offsets of a detour's turning point, in segment lengths (or in the shortest hill spread, when longer),
+#: tried in order on each side: the first whose two legs fit under the ceiling is flown
+DETOUR_FACTORS = (0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0)
+
+
+def _detour(scenario, a, b, K: int, above_m: float, spacing_m: float):
+    """(K, 3) waypoints of a climb-cruise-descend route from ``a`` to ``b`` over a turning point beside the
+    line (``DETOUR_FACTORS``), inside the area; None if no such route fits under the ceiling (needs K >= 3)."""
+    if K < 3:
+        return None
+    terrain = scenario.terrain
+    zmax = scenario.waypoint_altitude_m[1]
+    d = b[:2] - a[:2]
+    length = float(np.hypot(*d))
+    if length < 1e-9:
+        return None
+    normal = np.array([-d[1], d[0]]) / length
+    spreads = [min(o.spread_x, o.spread_y) for o in scenario.obstacles]
+    unit = max(length, min(spreads)) if spreads else length
+    mid = 0.5 * (a[:2] + b[:2])
+    (x0, x1), (y0, y1) = scenario.area_x_m, scenario.area_y_m
+    n_first = (K - 2) // 2 + 1                       # waypoints on the first leg after the climb, the turn included
+    for factor in DETOUR_FACTORS:
+        for side in (1.0, -1.0):
+            c = mid + side * factor * unit * normal
+            c = np.array([np.clip(c[0], x0, x1), np.clip(c[1], y0, y1)])
+            turn = np.array([c[0], c[1], 0.0])
+            z = float(max(cruise_altitude_m(terrain, np.stack([a, turn]), np.stack([turn, b]), above_m=above_m,
+                                            spacing_m=spacing_m).max(), a[2], b[2]))
+            if z > zmax + 1e-9:
+                continue
+            leg1 = climb_cruise_descend(a, turn, z, np.linspace(0.0, 1.0, n_first))[0]
+            leg2 = climb_cruise_descend(turn, b, z, np.linspace(0.0, 1.0, K - n_first + 1)[1:])[0]
+            return np.concatenate([leg1, leg2])
+    return None
 
 
 def segment_chunks(n_segments: int, size: int = SEGMENTS_PER_CHUNK) -> list[tuple[int, int]]:
@@ -60,14 +97,17 @@ def segment_waypoints(scenario, hover_points, K: int, start: int, stop: int,
     if bad.size and K >= 2:
         z = cruise_altitude_m(terrain, a[bad], b[bad], above_m=need + DEFAULT_REPAIR_BUFFER_M, spacing_m=spacing_m)
         frac = np.concatenate([[0.0], np.linspace(0.0, 1.0, K)[1:-1], [1.0]]) if K > 2 else np.array([0.0, 1.0])
-        over = np.flatnonzero(z > zmax + 1e-9)
-        if over.size:
-            i = int(over[0])
-            s = int(j[bad[i]])
-            raise RouteNotFound(f"No collision-free route found for segment {s} (hover point {s} -> {(s + 1) % m}): "
-                                f"the ground under it needs a cruise altitude of {float(z[i]):.4g} m, above Zmax = "
-                                f"{zmax:g} m.", segment=s, clearance_m=float(cl[bad[i]].min()))
-        w[bad] = climb_cruise_descend(a[bad], b[bad], z, frac)
+        ok = z <= zmax + 1e-9
+        w[bad[ok]] = climb_cruise_descend(a[bad[ok]], b[bad[ok]], z[ok], frac)
+        for i in np.flatnonzero(~ok):  # a hill above the ceiling across the line: fly around it
+            route = _detour(scenario, a[bad[i]], b[bad[i]], K, need + DEFAULT_REPAIR_BUFFER_M, spacing_m)
+            if route is None:
+                s = int(j[bad[i]])
+                raise RouteNotFound(f"No collision-free route found for segment {s} (hover point {s} -> "
+                                    f"{(s + 1) % m}): the ground under it needs a cruise altitude of {float(z[i]):.4g} "
+                                    f"m, above Zmax = {zmax:g} m, and no detour of up to {DETOUR_FACTORS[-1]:g} "
+                                    "times its length clears it.", segment=s, clearance_m=float(cl[bad[i]].min()))
+            w[bad[i]] = route
         cl[bad] = clearance(a[bad], b[bad], w[bad])
     worst = np.flatnonzero((cl < thr).any(axis=1))
     if worst.size:

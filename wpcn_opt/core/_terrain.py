@@ -318,18 +318,30 @@ def _hessian_factor(q):
     return np.maximum(2.0, np.abs(4.0 * q - 2.0)) * np.exp(-q)
 
 
+#: most grid nodes of the box curvature bound: a larger box is sampled more coarsely (the Lipschitz term below
+#: keeps the bound proven at any step; on city-size areas, whose hills are hundreds of metres wide, it adds
+#: about 1e-5 of the bound at 5 m)
+MAX_CURVATURE_NODES = 1_000_000
+#: grid nodes times hills evaluated at once (bounds the work arrays to about 100 MB)
+_CURVATURE_CHUNK = 2_000_000
+
+
 @lru_cache(maxsize=32)
 def _box_curvature(key, area_x, area_y, step):
     table = np.array(key, dtype=float)
     cx, cy, h, sx, sy = table.T
+    step = max(step, float(np.sqrt((area_x[1] - area_x[0]) * (area_y[1] - area_y[0]) / MAX_CURVATURE_NODES)))
     xs = np.arange(area_x[0], area_x[1] + step, step)
     ys = np.arange(area_y[0], area_y[1] + step, step)
-    gx, gy = np.meshgrid(xs, ys)
-    u, v, t = _hill_terms(np.exp, gx[..., None], gy[..., None], cx, cy, h, sx, sy)
-    r2 = u * u + v * v
     smin = np.minimum(sx, sy)
-    k = (np.maximum(2.0, np.abs(4.0 * r2 - 2.0)) * t / smin**2).sum(-1)
+    rows = max(1, _CURVATURE_CHUNK // max(1, xs.size * len(table)))
+    k = -np.inf
+    for r0 in range(0, ys.size, rows):
+        gx, gy = np.meshgrid(xs, ys[r0:r0 + rows])
+        u, v, t = _hill_terms(np.exp, gx[..., None], gy[..., None], cx, cy, h, sx, sy)
+        r2 = u * u + v * v
+        k = max(k, float((np.maximum(2.0, np.abs(4.0 * r2 - 2.0)) * t / smin**2).sum(-1).max()))
     # Lipschitz constant of the pointwise bound: each hill's term changes by at most
     # (h / smin^2) * max|d/dr [max(2, |4r^2-2|) e^{-r^2}]| / smin per m, and that derivative is below 6.
     lip = float((6.0 * h / smin**3).sum())
-    return float(k.max() + lip * step / np.sqrt(2.0))
+    return float(k + lip * step / np.sqrt(2.0))

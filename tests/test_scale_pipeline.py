@@ -1,0 +1,87 @@
+"""The city-size path (docs/scale.md): LP-dual coverage bound, greedy-disc placement, LKH-3 ordering,
+per-segment waypoints, and the pipeline's choice of path."""
+
+import numpy as np
+import pytest
+from wpcn_opt.heuristics.upaop import certify_coverage, coverage_dual_bound, greedy_disc_cover, solve_hover
+from wpcn_opt.heuristics.uttop import segment_chunks, segment_waypoints
+
+from wpcn_opt import Scenario
+from wpcn_opt.core import evaluate_hover, segment_clearance_m
+from wpcn_opt.core._tour import TSP_EXACT_MAX, _local_search, tour_length, tsp_tour
+from wpcn_opt.pipeline import PipelineConfig, pipeline_path, run_pipeline
+
+
+def _f1(sc, q):
+    return float(evaluate_hover(sc, q, np.full(len(q), sc.power.charging_w[1]),
+                                np.full(sc.n_devices, sc.power.device_w[1])).f1[0])
+
+
+@pytest.fixture(scope="module")
+def small_large():
+    return Scenario.large(1500, 12, area_m=600.0, n_clusters=15, seed=2)
+
+
+def test_dual_bound_bounds_the_certified_optimum_and_the_greedy():
+    sc = Scenario.large(300, 5, area_m=500.0, n_clusters=6, seed=2)
+    dual = coverage_dual_bound(sc)
+    cert = certify_coverage(sc, time_limit_s=10.0)
+    f1 = _f1(sc, greedy_disc_cover(sc))
+    assert cert.best_feasible <= dual.bound and f1 <= dual.bound <= sc.n_devices
+    # the fitting rounds only lower it
+    assert coverage_dual_bound(sc, iterations=0).bound >= dual.bound
+
+
+def test_dual_bound_is_exact_on_isolated_clusters_that_fit_one_disc():
+    rng = np.random.default_rng(0)
+    sizes = np.array([40, 35, 30, 20, 10, 5])
+    centres = np.array([[50.0 + 150 * i, 100.0 + 60 * (i % 2)] for i in range(len(sizes))])
+    dev = np.concatenate([c + rng.uniform(-4, 4, (n, 2)) for c, n in zip(centres, sizes)])
+    sc = Scenario(name="islands", devices_m=dev, n_hover_points=3, area_x_m=(0, 1000), area_y_m=(0, 300))
+    assert coverage_dual_bound(sc).bound == 105                 # the three largest clusters
+    assert _f1(sc, greedy_disc_cover(sc)) == 105
+    # a bound below the optimum fails here: one hover point more covers the fourth cluster too
+    assert coverage_dual_bound(sc.replace(n_hover_points=4)).bound == 125
+
+
+def test_greedy_disc_is_deterministic_and_registered(small_large):
+    a = solve_hover(small_large, "greedy-disc", seed=1)
+    b = solve_hover(small_large, "greedy-disc", seed=1)
+    assert np.array_equal(a.plans[0].hover_points, b.plans[0].hover_points)
+    q = a.plans[0].hover_points
+    assert q.shape == (12, 3) and (q[:, 2] >= small_large.altitude_min_m).all()
+
+
+def test_lkh_orders_many_points_as_well_as_local_search():
+    p = np.random.default_rng(3).uniform(0, 2000, (TSP_EXACT_MAX + 20, 3))
+    order, exact = tsp_tour(p)
+    assert not exact and sorted(order.tolist()) == list(range(len(p))) and order[0] == 0
+    d = np.sqrt(((p[:, None] - p[None]) ** 2).sum(-1))
+    assert tour_length(p, order) <= tour_length(p, _local_search(p, d, starts=2)) + 1e-6
+    assert np.array_equal(order, tsp_tour(p)[0])
+
+
+def test_segment_waypoints_clear_the_terrain_and_chunks_agree(small_large):
+    sc = small_large
+    q = greedy_disc_cover(sc)
+    whole, cl = segment_waypoints(sc, q, 4, 0, len(q))
+    parts = [segment_waypoints(sc, q, 4, a, b)[0] for a, b in segment_chunks(len(q), 5)]
+    assert np.array_equal(np.concatenate(parts), whole)
+    nodes = np.concatenate([q[:, None], whole, np.roll(q, -1, axis=0)[:, None]], axis=1)
+    assert segment_clearance_m(sc.terrain, nodes[:, :-1], nodes[:, 1:]).min() >= sc.clearance_m
+    assert (cl >= sc.clearance_m).all()
+
+
+def test_pipeline_path_by_size_and_the_large_run(small_large):
+    assert pipeline_path(Scenario.paper(4, seed=0), PipelineConfig()) == "paper"
+    assert pipeline_path(small_large.replace(n_hover_points=70), PipelineConfig()) == "large"
+    assert pipeline_path(small_large, PipelineConfig(scale="large")) == "large"
+    r = run_pipeline(small_large, PipelineConfig(scale="large", n_waypoints=4, time_limit_s=None))
+    assert r.extras["path"] == "large" and r.plan.provenance["pipeline"]["reason"] == "scale='large'"
+    assert r.verified and r.plan.objectives.f1 <= r.coverage_bound
+    assert r.plan.objectives.f2 <= r.heuristic_plan.objectives.f2
+    assert set(r.stage_seconds) == {"hover", "coverage_bound", "order", "route", "refine", "verify"}
+    again = run_pipeline(small_large, PipelineConfig(scale="large", n_waypoints=4, time_limit_s=None))
+    for name in ("hover_points", "waypoints"):
+        assert np.array_equal(getattr(again.plan, name), getattr(r.plan, name)), name
+    assert again.plan.objectives == r.plan.objectives and again.coverage_bound == r.coverage_bound
