@@ -185,7 +185,8 @@ def run_pipeline(scenario: Scenario, config: PipelineConfig | None = None, *, pr
     """Plan a mission end to end.  ``overrides`` replace fields of ``config`` (or of the defaults).
 
     ``mapper(function, items) -> list`` runs the large path's independent per-segment work (default: in this
-    process, in order; ``wpcn_opt.experiments.dask_mapper`` runs it on a Dask cluster with the same result)."""
+    process, in order; ``wpcn_opt.experiments.dask_session(...).map`` runs it on a Dask cluster with the same
+    result)."""
     from wpcn_opt.heuristics.upaop import certify_coverage, select, solve_hover
     from wpcn_opt.heuristics.uttop import solve_route
 

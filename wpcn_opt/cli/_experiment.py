@@ -30,12 +30,14 @@ def register(sub) -> None:
     g.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://10.0.0.5:8786 "
                                                           '(needs pip install "wpcn-opt[dask]"; default: none, '
                                                           "local processes)")
+    g.add_argument("--dask-workers", type=int, metavar="N",
+                   help="a Dask LocalCluster of N worker processes (needs the dask extra; default: none)")
     r.add_argument("--retry-failed", action="store_true", help="run stored failed trials again")
     r.add_argument("--max-trials", type=int, metavar="N", help="stop after submitting N trials (default: all)")
     r.add_argument("--timeout", type=float, default=30.0, metavar="S",
                    help="seconds to wait for the Dask scheduler and its first worker")
     add_quiet(r, help_text="no progress bar and no 'wrote FILE' line")
-    r.set_defaults(handler=_run)
+    r.set_defaults(handler=_run, flags={"dask_workers": "--dask-workers"})
 
     r = s.add_parser("report", help="the paper's tables from a result store",
                      description="Hover stage (CWMS/TEMS f1, f2, hypervolume), route stage (f3, seconds) and "
@@ -86,6 +88,7 @@ def _run(args) -> int:
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         summary = run_experiment(exp, args.store, workers=args.workers, scheduler=args.scheduler,
+                                 dask_workers=args.dask_workers,
                                  retry_failed=args.retry_failed, max_trials=args.max_trials,
                                  progress=show_progress(args.quiet), connect_timeout_s=args.timeout)
     finally:

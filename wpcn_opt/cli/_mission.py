@@ -28,7 +28,8 @@ from ._common import (
 PLAN_FLAGS = {"hover_algorithm": "--hover-algorithm", "hover_pop_size": "--hover-pop",
               "hover_generations": "--hover-generations", "selection": "--selection", "order": "--order",
               "route_algorithm": "--route-algorithm", "n_waypoints": "-K", "route_pop_size": "--route-pop",
-              "route_iterations": "--route-iterations", "coverage_mode": "--mode", "seed": "--seed"}
+              "route_iterations": "--route-iterations", "coverage_mode": "--mode", "seed": "--seed",
+              "scale": "--scale", "workers": "--workers"}
 
 
 def register(sub) -> None:
@@ -78,6 +79,17 @@ def register(sub) -> None:
     p.add_argument("--no-refine", action="store_true", help="skip the refinement stage")
     p.add_argument("--refine-hover", action="store_true", help="also move hover points in refine (f1 kept)")
     p.add_argument("--report", metavar="FILE", help="also write the summary as JSON (default: none)")
+    from ..pipeline import SCALE_PATHS
+    p.add_argument("--scale", choices=SCALE_PATHS, default=d.scale,
+                   help="paper or city-size algorithms; auto: by size (docs/scale.md; default %(default)s)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run the large path's per-segment work on this Dask scheduler (needs pip install "
+                        '"wpcn-opt[dask]"; default: none, in this process)')
+    g.add_argument("--workers", type=int, metavar="N",
+                   help="run it on a Dask LocalCluster of N worker processes (default: none, in this process)")
+    p.add_argument("--timeout", type=float, default=30.0, metavar="S",
+                   help="seconds to wait for the Dask scheduler and its first worker")
     add_quiet(p)
     p.set_defaults(handler=_plan, stdout_ok=True, flags=PLAN_FLAGS)
 
@@ -125,12 +137,22 @@ def _plan(args) -> int:
                             hover_generations=args.hover_generations, selection=args.selection, order=args.order,
                             route_algorithm=route, n_waypoints=args.waypoints, route_pop_size=args.route_pop,
                             route_iterations=args.route_iterations, refine=not args.no_refine,
-                            refine_hover=args.refine_hover, coverage_mode=args.mode, seed=args.seed)
+                            refine_hover=args.refine_hover, coverage_mode=args.mode, seed=args.seed,
+                            scale=args.scale)
     scenario = load_scenario(args.scenario, seed=args.scenario_seed)
     for path in (args.output, args.report):
         if path and path != STDOUT and not (Path(path).parent if str(Path(path).parent) else Path(".")).is_dir():
             raise ValidationError(f"Cannot write '{path}': the folder '{Path(path).parent}' does not exist.")
-    result = run_pipeline(scenario, config, progress=show_progress(args.quiet))
+    session = None
+    if args.scheduler is not None or args.workers is not None:
+        from ..experiments import dask_session
+        session = dask_session(args.scheduler, args.workers, args.timeout)
+    try:
+        result = run_pipeline(scenario, config, progress=show_progress(args.quiet),
+                              mapper=None if session is None else session.map)
+    finally:
+        if session is not None:
+            session.close()
     emit_json(result.plan.to_dict(), args.output, args)
     summary = result.summary()
     if args.report:

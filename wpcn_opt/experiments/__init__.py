@@ -23,7 +23,7 @@ from ._definition import (
 )
 from ._execute import library_versions, run_trial
 from ._report import FORMATS, Report, Table, box_plots, build_report, render_report
-from ._runner import RunSummary, run_experiment
+from ._runner import DaskSession, RunSummary, dask_session, run_experiment
 from ._scenarios import SWEEP_SCENARIO_PARAMS, build_scenario, scenario_label
 from ._stats import HV_REF_F2_PER_HOVER_S, describe, front_hypervolume, ranksum_p, signed_rank_p
 from ._store import ResultStore
@@ -31,7 +31,8 @@ from ._store import ResultStore
 __all__ = [
     "Experiment", "Trial", "load_experiment", "parse_experiment", "expand", "trial_key",
     "HOVER_ALGORITHMS", "PLACEMENT_ALGORITHMS", "ROUTE_ALGORITHMS", "SWEEP_SCENARIO_PARAMS",
-    "build_scenario", "scenario_label", "run_trial", "library_versions", "run_experiment", "RunSummary",
+    "build_scenario", "scenario_label", "run_trial", "library_versions", "run_experiment", "RunSummary", "DaskSession",
+    "dask_session",
     "ResultStore", "build_report", "render_report", "box_plots", "Report", "Table", "FORMATS",
     "HV_REF_F2_PER_HOVER_S", "describe", "front_hypervolume", "ranksum_p", "signed_rank_p",
 ]

@@ -31,7 +31,7 @@ from ._definition import Experiment
 from ._execute import library_versions, run_trial
 from ._store import CLAIMED, DONE, ResultStore
 
-__all__ = ["run_experiment", "RunSummary"]
+__all__ = ["run_experiment", "RunSummary", "DaskSession", "dask_session"]
 
 #: the Dask backend; without the [dask] extra, using it raises MissingDependency naming the extra
 distributed = OptionalModule("distributed", package="dask[distributed]", extra="dask", purpose="The Dask backend")
@@ -170,23 +170,67 @@ class _Local:
         self._pool.shutdown(wait=not cancel, cancel_futures=True)
 
 
+class DaskSession:
+    """A Dask client on a scheduler at an address, or on a ``LocalCluster`` it started (see ``dask_session``);
+    ``map`` runs a function over items on the workers, ``close`` ends the client and the cluster it started."""
+
+    def __init__(self, client, cluster=None):
+        self.client, self._cluster = client, cluster
+
+    def map(self, function, items) -> list:
+        """``[function(item) for item in items]`` computed on the workers, in the order of ``items`` (a
+        ``mapper`` for ``run_pipeline``)."""
+        return self.client.gather(self.client.map(function, list(items), pure=False))
+
+    def close(self) -> None:
+        try:
+            self.client.close()
+        finally:
+            if self._cluster is not None:
+                self._cluster.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+def dask_session(scheduler: str | None = None, workers: int | None = None, timeout_s: float = 30.0) -> DaskSession:
+    """A ``DaskSession`` on the scheduler at ``scheduler`` (an address), or, with ``workers``, on a new
+    ``LocalCluster`` of that many worker processes of one thread each.  Waits for a first worker; an unreachable
+    scheduler or one without workers is a ``ValidationError``."""
+    distributed.require()  # MissingDependency here, before any connection attempt
+    if (scheduler is None) == (workers is None):
+        raise ValidationError("dask_session needs either a scheduler address or a number of local workers.")
+    if workers is not None:
+        workers = check_int(workers, "workers", owner="dask_session", lo=1, hi=1024, noun="parameter")
+        cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                           dashboard_address=":0")
+        return DaskSession(distributed.Client(cluster), cluster)
+    try:
+        client = distributed.Client(scheduler, timeout=timeout_s)
+    except (OSError, TimeoutError) as exc:
+        raise ValidationError(f"Cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+    try:
+        if not client.nthreads():
+            client.wait_for_workers(1, timeout=timeout_s)
+    except (OSError, TimeoutError):
+        client.close()
+        raise ValidationError(f"The Dask scheduler at {scheduler} has no workers (waited {timeout_s:g} s).") from None
+    return DaskSession(client)
+
+
 class _Dask:
-    def __init__(self, address: str, timeout_s: float):
-        distributed.require()  # MissingDependency here, before any connection attempt
-        try:
-            self._client = distributed.Client(address, timeout=timeout_s)
-        except (OSError, TimeoutError) as exc:
-            raise ValidationError(f"Cannot reach the Dask scheduler at {address}: {exc}") from None
-        try:
-            if not self._client.nthreads():
-                self._client.wait_for_workers(1, timeout=timeout_s)
-        except (OSError, TimeoutError):
-            self._client.close()
-            raise ValidationError(f"The Dask scheduler at {address} has no workers (waited {timeout_s:g} s).") from None
+    def __init__(self, address: str | None, timeout_s: float, workers: int | None = None):
+        self._session = dask_session(address, workers, timeout_s)
+        self._client = self._session.client
         threads = sum(self._client.nthreads().values())
         self.capacity = 2 * max(1, threads)
-        self.kind = f"dask {address}"
-        self.name = f"Dask at {address} ({len(self._client.nthreads())} workers, {threads} threads)"
+        where = address if address is not None else f"a LocalCluster of {workers} workers"
+        self.kind = f"dask {address}" if address is not None else f"dask local:{workers}"
+        self.name = f"Dask at {where} ({len(self._client.nthreads())} workers, {threads} threads)"
         self._n = 0
 
     def submit(self, payload):
@@ -201,12 +245,12 @@ class _Dask:
             if cancel and futures:
                 self._client.cancel(list(futures))
         finally:
-            self._client.close()
+            self._session.close()
 
 
-def _backend(workers, scheduler, timeout_s):
-    if scheduler is not None:
-        return _Dask(scheduler, timeout_s)
+def _backend(workers, scheduler, timeout_s, dask_workers=None):
+    if scheduler is not None or dask_workers is not None:
+        return _Dask(scheduler, timeout_s, dask_workers)
     if workers is None:
         workers = os.cpu_count() or 1
     return _InProcess() if workers == 0 else _Local(workers)
@@ -220,18 +264,23 @@ def _failed(error: str) -> dict:
 
 # ---------------------------------------------------------------------------------------------- the run
 def run_experiment(experiment: Experiment, store, *, workers: int | None = None, scheduler: str | None = None,
-                   retry_failed: bool = False, max_trials: int | None = None, progress: bool = False,
-                   connect_timeout_s: float = 30.0, lease_s: float = DEFAULT_LEASE_S) -> RunSummary:
+                   dask_workers: int | None = None, retry_failed: bool = False, max_trials: int | None = None,
+                   progress: bool = False, connect_timeout_s: float = 30.0,
+                   lease_s: float = DEFAULT_LEASE_S) -> RunSummary:
     """Run every trial of ``experiment`` not yet in ``store`` (a path or an open :class:`ResultStore`).
 
     ``workers``: local worker processes (default: all cores; 0 runs in this process); ``scheduler``: a Dask
-    scheduler address instead; ``retry_failed``: run stored failed trials again; ``max_trials``: stop after
-    submitting that many trials (the rest stay pending for the next run); ``lease_s``: how long a claim on a
-    trial lasts without renewal (see the module docstring).  The arguments are checked before the store is
-    opened."""
+    scheduler address instead; ``dask_workers``: a Dask LocalCluster of that many workers instead;
+    ``retry_failed``: run stored failed trials again; ``max_trials``: stop after submitting that many trials (the
+    rest stay pending for the next run); ``lease_s``: how long a claim on a trial lasts without renewal (see the
+    module docstring).  The arguments are checked before the store is opened."""
     for name, value in (("workers", workers), ("max_trials", max_trials)):
         if value is not None:
             check_int(value, name, owner="run_experiment", lo=0, noun="parameter")
+    if dask_workers is not None:
+        check_int(dask_workers, "dask_workers", owner="run_experiment", lo=1, hi=1024, noun="parameter")
+        if scheduler is not None:
+            raise ValidationError("run_experiment takes a scheduler address or dask_workers, not both.")
     t_start = time.perf_counter()
     check_real(lease_s, "lease_s", owner="run_experiment", lo=1.0, hi=86400.0, noun="parameter")
     own = not isinstance(store, ResultStore)
@@ -244,7 +293,7 @@ def run_experiment(experiment: Experiment, store, *, workers: int | None = None,
             status = {k: s for k, s in status.items() if s != "failed"}
         todo = [t for t in trials if t.key not in status]
         skipped = len(trials) - len(todo)
-        backend = _backend(workers, scheduler, connect_timeout_s) if todo else _InProcess()
+        backend = _backend(workers, scheduler, connect_timeout_s, dask_workers) if todo else _InProcess()
         counts = {"ok": 0, "failed": 0}
         bar = None
         if progress and todo:

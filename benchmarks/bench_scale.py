@@ -1,0 +1,231 @@
+"""City-size scaling of the whole pipeline's large path (docs/scale.md): seconds per stage, peak memory, f1
+against the coverage upper bound, growth exponents, and paper scenario 4 end to end on both paths.
+
+Scenarios: ``Scenario.large(N, M, area_m=L, n_clusters=N // 100, seed=0)``, M = 20 (N / 1000)^0.7 rounded (20 at
+N = 1000, 500 at N = 100,000), in three sweeps over N = 1000 .. 100,000:
+
+- ``density``: fixed density, L = 5000 sqrt(N / 100,000) m (4000 devices per km^2);
+- ``area``: fixed area, L = 5000 m;
+- ``hover``: N = 30,000 on 5000 m, M = 20 .. 500 alone.
+
+Pipeline: ``run_pipeline(scenario, PipelineConfig(scale="large"))``, K = 10 waypoints per segment, the LP-dual
+coverage bound (``coverage_dual_bound``: the integer programs of ``certify_coverage`` do not scale), refine's power
+program and FCL verification.  Each point runs in a fresh Python process (one BLAS thread); ``peak_mb`` is that
+process's peak resident memory (``ru_maxrss``, libraries included).  Exponents: per stage a least-squares fit
+``log t = c + a log N + b log M`` over every point.  Paper scenario 4 (seed 0) runs end to end, coverage bound
+included, on the paper path (today's default) and on the large path, in the same run.
+
+Results: benchmarks/results/scale.{json,md,png}.
+
+Run:  nice python benchmarks/bench_scale.py           (--quick: N up to 10,000)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+OUT = Path(__file__).parent / "results"
+SIZES = (1000, 3000, 10000, 30000, 100000)
+QUICK_SIZES = (1000, 3000, 10000)
+HOVER_SWEEP = (20, 60, 180, 500)
+HOVER_SWEEP_N = 30000
+STAGES = ("hover", "coverage_bound", "order", "route", "refine", "verify")
+#: targets of the task (docs/scale.md)
+TARGET_SECONDS = 600.0
+TARGET_PEAK_MB = 8000.0
+TARGET_COVERAGE = 0.95
+TARGET_N_EXPONENT = 1.1
+TARGET_M_EXPONENT = 1.5
+TARGET_PAPER4_SECONDS = 5.0
+
+_CHILD = r"""
+import json, os, resource, sys, time
+from threadpoolctl import threadpool_limits
+from wpcn_opt import Scenario
+from wpcn_opt.pipeline import PipelineConfig, run_pipeline
+spec = json.loads(sys.argv[1])
+if spec["kind"] == "paper-4":
+    sc = Scenario.paper(4, seed=0)
+else:
+    sc = Scenario.large(spec["N"], spec["M"], area_m=spec["L"], n_clusters=spec["clusters"], seed=0)
+t = time.perf_counter()
+with threadpool_limits(1):
+    r = run_pipeline(sc, PipelineConfig(scale=spec["scale"]))
+total = time.perf_counter() - t
+o = r.plan.objectives
+print(json.dumps({**spec, "stage_seconds": r.stage_seconds, "total_seconds": total, "f1": o.f1, "f2_s": o.f2,
+                  "f3_m": o.f3, "bound": r.coverage_bound, "verified": r.verified,
+                  "min_clearance_m": r.verify_result.min_clearance_m,
+                  "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}))
+"""
+
+
+def _m_of(n: int) -> int:
+    return int(round(20 * (n / 1000) ** 0.7))
+
+
+def _points(sizes) -> list[dict]:
+    pts = []
+    for n in sizes:
+        pts.append({"kind": "density", "N": n, "M": _m_of(n), "L": round(5000 * (n / 100_000) ** 0.5, 3),
+                    "clusters": n // 100, "scale": "large"})
+    for n in sizes:
+        pts.append({"kind": "area", "N": n, "M": _m_of(n), "L": 5000.0, "clusters": n // 100, "scale": "large"})
+    n = min(HOVER_SWEEP_N, max(sizes))
+    for m in HOVER_SWEEP:
+        pts.append({"kind": "hover", "N": n, "M": m, "L": 5000.0, "clusters": n // 100, "scale": "large"})
+    return pts
+
+
+def _run(spec: dict) -> dict:
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    out = subprocess.run([sys.executable, "-c", _CHILD, json.dumps(spec)], capture_output=True, text=True, env=env,
+                         check=False)
+    if out.returncode != 0:
+        return {**spec, "error": out.stderr.strip().splitlines()[-1] if out.stderr.strip() else "failed"}
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _fit(rows) -> dict:
+    """Per stage: (a, b) of log t = c + a log N + b log M (least squares), over the rows with t > 0."""
+    import numpy as np
+
+    out = {}
+    for stage in STAGES:
+        use = [r for r in rows if "error" not in r and r["stage_seconds"].get(stage, 0) > 0]
+        if len(use) < 3:
+            continue
+        x = np.array([[1.0, np.log(r["N"]), np.log(r["M"])] for r in use])
+        y = np.log([r["stage_seconds"][stage] for r in use])
+        coef, *_ = np.linalg.lstsq(x, y, rcond=None)
+        out[stage] = {"N": float(coef[1]), "M": float(coef[2])}
+    return out
+
+
+def _markdown(res: dict) -> str:
+    lines = ["# City-size scaling of the large path", "",
+             f"{res['date']} on {res['machine']} ({res['cores']} cores, Python {res['python']}); one BLAS thread "
+             "per process, each point in a fresh process, run under `nice` beside other work (times are upper "
+             "figures).", "",
+             "Scenario `Scenario.large(N, M, area_m=L, n_clusters=N // 100, seed=0)`, M = 20 (N / 1000)^0.7; "
+             "pipeline `PipelineConfig(scale=\"large\")`, K = 10; bound: the LP-dual bound of "
+             "`coverage_dual_bound` (the integer programs of `certify_coverage` do not scale).  peak MB: the "
+             "process's peak resident memory, libraries included.", ""]
+    head = ["sweep", "N", "M", "L (m)", *STAGES, "total s", "peak MB", "f1", "bound", "f1/bound", "verified"]
+    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in res["points"]:
+        if "error" in r:
+            lines.append(f"| {r['kind']} | {r['N']} | {r['M']} | {r['L']:g} | error: {r['error']} |")
+            continue
+        s = r["stage_seconds"]
+        lines.append("| " + " | ".join([r["kind"], str(r["N"]), str(r["M"]), f"{r['L']:g}",
+                                        *[f"{s.get(k, 0):.2f}" for k in STAGES], f"{r['total_seconds']:.1f}",
+                                        f"{r['peak_mb']:.0f}", f"{r['f1']:g}", str(r["bound"]),
+                                        f"{r['f1'] / r['bound']:.3f}", str(r["verified"])]) + " |")
+    lines += ["", "## Growth exponents (log t = c + a log N + b log M over every point)", "",
+              "| stage | a (N) | b (M) |", "|---|---:|---:|"]
+    for stage, e in res["exponents"].items():
+        lines.append(f"| {stage} | {e['N']:.2f} | {e['M']:.2f} |")
+    lines += ["", "## Paper scenario 4 end to end (coverage bound included)", "",
+              "| path | " + " | ".join(STAGES) + " | total s | f1 | bound | f1/bound |",
+              "|---|" + "---:|" * (len(STAGES) + 4)]
+    for r in res["paper4"]:
+        if "error" in r:
+            lines.append(f"| {r['scale']} | error: {r['error']} |")
+            continue
+        s = r["stage_seconds"]
+        lines.append(f"| {r['scale']} | " + " | ".join(f"{s.get(k, 0):.2f}" for k in STAGES)
+                     + f" | {r['total_seconds']:.1f} | {r['f1']:g} | {r['bound']} | {r['f1'] / r['bound']:.3f} |")
+    lines += ["", "## Targets", ""] + [f"- {t}" for t in res["targets"]]
+    return "\n".join(lines) + "\n"
+
+
+def _targets(res: dict) -> list[str]:
+    ok = [r for r in res["points"] if "error" not in r]
+    big = max(ok, key=lambda r: (r["N"], r["M"])) if ok else None
+    out = []
+    if big:
+        out.append(f"largest point N = {big['N']}, M = {big['M']}, {big['L']:g} m: {big['total_seconds']:.0f} s "
+                   f"(target < {TARGET_SECONDS:.0f}): {'met' if big['total_seconds'] < TARGET_SECONDS else 'NOT met'}; "
+                   f"peak {big['peak_mb']:.0f} MB (target < {TARGET_PEAK_MB:.0f}): "
+                   f"{'met' if big['peak_mb'] < TARGET_PEAK_MB else 'NOT met'}; verified {big['verified']}")
+    worst = min((r["f1"] / r["bound"] for r in ok), default=None)
+    if worst is not None:
+        out.append(f"least f1/bound {worst:.3f} (target >= {TARGET_COVERAGE}): "
+                   f"{'met' if worst >= TARGET_COVERAGE else 'NOT met'} against this bound")
+    for stage, e in res["exponents"].items():
+        out.append(f"{stage}: N^{e['N']:.2f} M^{e['M']:.2f} (targets N^{TARGET_N_EXPONENT}, M^{TARGET_M_EXPONENT}): "
+                   + ("met" if e["N"] <= TARGET_N_EXPONENT and e["M"] <= TARGET_M_EXPONENT else "NOT met"))
+    for r in res["paper4"]:
+        if "error" not in r:
+            met = "met" if r["total_seconds"] < TARGET_PAPER4_SECONDS else "NOT met"
+            out.append(f"paper-4 on the {r['scale']} path: {r['total_seconds']:.1f} s (target < "
+                       f"{TARGET_PAPER4_SECONDS:g}): {met}")
+    return out
+
+
+def _plot(res: dict, path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
+    for ax, kind in zip(axes[:2], ("density", "area")):
+        rows = [r for r in res["points"] if r["kind"] == kind and "error" not in r]
+        for stage in STAGES:
+            ax.loglog([r["N"] for r in rows], [max(r["stage_seconds"].get(stage, 0), 1e-3) for r in rows], "o-",
+                      label=stage)
+        ax.loglog([r["N"] for r in rows], [r["total_seconds"] for r in rows], "k--", label="total")
+        ax.set_xlabel("devices N (M = 20 (N/1000)^0.7)")
+        ax.set_ylabel("seconds")
+        ax.set_title(f"fixed {kind}")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend(fontsize=8)
+    ax = axes[2]
+    for kind in ("density", "area", "hover"):
+        rows = [r for r in res["points"] if r["kind"] == kind and "error" not in r]
+        x = [r["M"] if kind == "hover" else r["N"] for r in rows]
+        ax.semilogx(x, [r["f1"] / r["bound"] for r in rows], "o-", label=f"{kind} ({'M' if kind == 'hover' else 'N'})")
+    ax.axhline(TARGET_COVERAGE, color="grey", ls=":")
+    ax.set_ylabel("f1 / LP-dual bound")
+    ax.set_xlabel("N or M")
+    ax.legend(fontsize=8)
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="N up to 10,000 only")
+    args = ap.parse_args(argv)
+    sizes = QUICK_SIZES if args.quick else SIZES
+    res = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "machine": platform.machine(),
+           "cores": os.cpu_count(), "python": platform.python_version(), "points": [], "paper4": []}
+    for scale in ("paper", "large"):
+        r = _run({"kind": "paper-4", "N": 1000, "M": 20, "L": 500.0, "clusters": 0, "scale": scale})
+        res["paper4"].append(r)
+        print(json.dumps(r), flush=True)
+    for spec in _points(sizes):
+        r = _run(spec)
+        res["points"].append(r)
+        print(json.dumps(r), flush=True)
+    res["exponents"] = _fit(res["points"])
+    res["targets"] = _targets(res)
+    OUT.mkdir(exist_ok=True)
+    (OUT / "scale.json").write_text(json.dumps(res, indent=1) + "\n")
+    (OUT / "scale.md").write_text(_markdown(res))
+    _plot(res, OUT / "scale.png")
+    print(_markdown(res))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
