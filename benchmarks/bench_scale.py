@@ -36,6 +36,10 @@ SIZES = (1000, 3000, 10000, 30000, 100000)
 QUICK_SIZES = (1000, 3000, 10000)
 HOVER_SWEEP = (20, 60, 180, 500)
 HOVER_SWEEP_N = 30000
+#: the smallest points also get the integer-program certificate (``certify_coverage``, each program limited to
+#: this many seconds): how far the LP-dual bound lies above the integer program's bound, and f1 below it
+CERTIFY_MAX_N = 1000
+CERTIFY_TIME_LIMIT_S = 60.0
 STAGES = ("hover", "coverage_bound", "order", "route", "refine", "verify")
 #: targets of the task (docs/scale.md)
 TARGET_SECONDS = 600.0
@@ -60,7 +64,14 @@ with threadpool_limits(1):
     r = run_pipeline(sc, PipelineConfig(scale=spec["scale"]))
 total = time.perf_counter() - t
 o = r.plan.objectives
-print(json.dumps({**spec, "stage_seconds": r.stage_seconds, "total_seconds": total, "f1": o.f1, "f2_s": o.f2,
+cert = {}
+if spec.get("certify"):
+    from wpcn_opt.heuristics.upaop import certify_coverage
+    t = time.perf_counter()
+    c = certify_coverage(sc, time_limit_s=spec["certify"])
+    cert = {"certify_upper_bound": c.upper_bound, "certify_best_feasible": c.best_feasible,
+            "certify_optimal": c.optimal, "certify_seconds": time.perf_counter() - t}
+print(json.dumps({**spec, **cert, "stage_seconds": r.stage_seconds, "total_seconds": total, "f1": o.f1, "f2_s": o.f2,
                   "f3_m": o.f3, "bound": r.coverage_bound, "verified": r.verified,
                   "min_clearance_m": r.verify_result.min_clearance_m,
                   "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}))
@@ -75,7 +86,8 @@ def _points(sizes) -> list[dict]:
     pts = []
     for n in sizes:
         pts.append({"kind": "density", "N": n, "M": _m_of(n), "L": round(5000 * (n / 100_000) ** 0.5, 3),
-                    "clusters": n // 100, "scale": "large"})
+                    "clusters": n // 100, "scale": "large",
+                    **({"certify": CERTIFY_TIME_LIMIT_S} if n <= CERTIFY_MAX_N else {})})
     for n in sizes:
         pts.append({"kind": "area", "N": n, "M": _m_of(n), "L": 5000.0, "clusters": n // 100, "scale": "large"})
     n = min(HOVER_SWEEP_N, max(sizes))
@@ -129,6 +141,15 @@ def _markdown(res: dict) -> str:
                                         *[f"{s.get(k, 0):.2f}" for k in STAGES], f"{r['total_seconds']:.1f}",
                                         f"{r['peak_mb']:.0f}", f"{r['f1']:g}", str(r["bound"]),
                                         f"{r['f1'] / r['bound']:.3f}", str(r["verified"])]) + " |")
+    cal = [r for r in res["points"] if "certify_upper_bound" in r]
+    if cal:
+        lines += ["", "## The LP-dual bound against the integer-program certificate", "",
+                  "| N | M | f1 | LP-dual bound | certificate bound | certificate's feasible f1 | optimal | "
+                  "f1 / certificate bound |", "|---:|---:|---:|---:|---:|---:|---|---:|"]
+        for r in cal:
+            lines.append(f"| {r['N']} | {r['M']} | {r['f1']:g} | {r['bound']} | {r['certify_upper_bound']} | "
+                         f"{r['certify_best_feasible']} | {r['certify_optimal']} | "
+                         f"{r['f1'] / r['certify_upper_bound']:.3f} |")
     lines += ["", "## Growth exponents (log t = c + a log N + b log M over every point)", "",
               "| stage | a (N) | b (M) |", "|---|---:|---:|"]
     for stage, e in res["exponents"].items():
