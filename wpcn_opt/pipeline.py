@@ -227,16 +227,26 @@ def run_pipeline(scenario: Scenario, config: PipelineConfig | None = None, *, pr
     seconds["route"] = time.perf_counter() - t
     heuristic_plan = plan
 
+    # waypoints=True also for a straight (K = 0) tour: refine repairs one that crosses a hill
+    plan, report, verdict = _refine_and_verify(plan, config, seconds, progress, waypoints=True,
+                                               hover=config.refine_hover,
+                                               label="refine: power program, waypoint NLP, verification")
+    return PipelineResult(plan=plan, heuristic_plan=heuristic_plan, config=config, stage_seconds=seconds,
+                          hover_result=hover, route_result=route, refine_report=report, verify_result=verdict,
+                          coverage_bound=bound, extras={"path": "paper"})
+
+
+def _refine_and_verify(plan, config, seconds, progress, *, waypoints, hover, label):
+    """The refine stage (when ``config.refine``) and the final verification (when ``config.verify``), timed
+    into ``seconds``; returns ``(plan, refine report or None, verdict or None)``."""
     report = None
     if config.refine:
         from wpcn_opt.refine import refine
         t = time.perf_counter()
-        # waypoints=True also for a straight (K = 0) tour: refine repairs one that crosses a hill
-        with elapsed_progress("refine: power program, waypoint NLP, verification", progress):
-            plan, report = refine(plan, powers=True, waypoints=True, hover=config.refine_hover,
+        with elapsed_progress(label, progress):
+            plan, report = refine(plan, powers=True, waypoints=waypoints, hover=hover,
                                   max_seconds=config.time_limit_s)
         seconds["refine"] = time.perf_counter() - t
-
     verdict = None
     if config.verify:
         from wpcn_opt.refine import verify
@@ -244,10 +254,7 @@ def run_pipeline(scenario: Scenario, config: PipelineConfig | None = None, *, pr
         with elapsed_progress("verify", progress):
             verdict = verify(plan)
         seconds["verify"] = time.perf_counter() - t
-
-    return PipelineResult(plan=plan, heuristic_plan=heuristic_plan, config=config, stage_seconds=seconds,
-                          hover_result=hover, route_result=route, refine_report=report, verify_result=verdict,
-                          coverage_bound=bound, extras={"path": "paper"})
+    return plan, report, verdict
 
 
 def _local_map(function, items) -> list:
@@ -300,22 +307,8 @@ def _run_large(scenario: Scenario, config: PipelineConfig, *, progress: bool, ma
     seconds["route"] = time.perf_counter() - t
     heuristic_plan = plan
 
-    report = None
-    if config.refine:
-        from wpcn_opt.refine import refine
-        t = time.perf_counter()
-        with elapsed_progress("refine: power program", progress):
-            plan, report = refine(plan, powers=True, waypoints=False, hover=False, max_seconds=config.time_limit_s)
-        seconds["refine"] = time.perf_counter() - t
-
-    verdict = None
-    if config.verify:
-        from wpcn_opt.refine import verify
-        t = time.perf_counter()
-        with elapsed_progress("verify", progress):
-            verdict = verify(plan)
-        seconds["verify"] = time.perf_counter() - t
-
+    plan, report, verdict = _refine_and_verify(plan, config, seconds, progress, waypoints=False, hover=False,
+                                               label="refine: power program")
     why = "scale='large'" if config.scale == "large" else (
         f"scale='auto': N = {scenario.n_devices} >= {LARGE_MIN_DEVICES} or M = {scenario.n_hover_points} >= "
         f"{LARGE_MIN_HOVER_POINTS}")
