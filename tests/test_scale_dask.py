@@ -62,3 +62,16 @@ def test_experiment_sweep_on_a_local_cluster_equals_in_process(tmp_path):
 def test_plan_cli_refuses_a_bad_worker_count(tmp_path, capsys):
     assert main(["plan", "paper-1", "--workers", "0", "-o", str(tmp_path / "p.json")]) == 2
     assert "--workers" in capsys.readouterr().err
+
+
+def test_plan_cli_on_a_local_cluster_writes_the_local_plan(tmp_path):
+    import json
+
+    sc = Scenario.large(1500, 70, area_m=1200.0, n_clusters=20, seed=6)
+    (tmp_path / "big.json").write_text(json.dumps(sc.to_dict()))
+    base = ["plan", str(tmp_path / "big.json"), "-K", "3", "--no-refine", "-q"]
+    assert main([*base, "--workers", "2", "-o", str(tmp_path / "dask.json")]) == 0
+    assert main([*base, "-o", str(tmp_path / "local.json")]) == 0
+    a, b = (json.loads((tmp_path / f).read_text()) for f in ("dask.json", "local.json"))
+    assert a["provenance"]["pipeline"]["path"] == "large" and "M = 70 >= 61" in a["provenance"]["pipeline"]["reason"]
+    assert a["waypoints"] == b["waypoints"] and a["hover_points"] == b["hover_points"]
