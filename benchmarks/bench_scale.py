@@ -1,7 +1,7 @@
 """City-size scaling of the whole pipeline's large path (docs/scale.md): seconds per stage, peak memory, f1
 against the coverage upper bound, growth exponents, and paper scenario 4 end to end on both paths.
 
-Scenarios: ``Scenario.large(N, M, area_m=L, n_clusters=N // 100, seed=0)``, M = 20 (N / 1000)^0.7 rounded (20 at
+Scenarios: ``Scenario.large(N, M, area_m=L, n_clusters=N // 100, seed=0)``, M = 20 (N / 1000)^0.699 rounded (20 at
 N = 1000, 500 at N = 100,000), in three sweeps over N = 1000 .. 100,000:
 
 - ``density``: fixed density, L = 5000 sqrt(N / 100,000) m (4000 devices per km^2);
@@ -79,7 +79,9 @@ print(json.dumps({**spec, **cert, "stage_seconds": r.stage_seconds, "total_secon
 
 
 def _m_of(n: int) -> int:
-    return int(round(20 * (n / 1000) ** 0.7))
+    """M = 20 (N / 1000)^(log 25 / log 100): 20 at N = 1000, 500 at N = 100,000."""
+    import math
+    return int(round(20 * (n / 1000) ** (math.log(25) / math.log(100))))
 
 
 def _points(sizes) -> list[dict]:
@@ -126,7 +128,7 @@ def _markdown(res: dict) -> str:
              f"{res['date']} on {res['machine']} ({res['cores']} cores, Python {res['python']}); one BLAS thread "
              "per process, each point in a fresh process, run under `nice` beside other work (times are upper "
              "figures).", "",
-             "Scenario `Scenario.large(N, M, area_m=L, n_clusters=N // 100, seed=0)`, M = 20 (N / 1000)^0.7; "
+             "Scenario `Scenario.large(N, M, area_m=L, n_clusters=N // 100, seed=0)`, M = 20 (N / 1000)^0.699; "
              "pipeline `PipelineConfig(scale=\"large\")`, K = 10; bound: the LP-dual bound of "
              "`coverage_dual_bound` (the integer programs of `certify_coverage` do not scale).  peak MB: the "
              "process's peak resident memory, libraries included.", ""]
@@ -204,7 +206,7 @@ def _plot(res: dict, path: Path) -> None:
             ax.loglog([r["N"] for r in rows], [max(r["stage_seconds"].get(stage, 0), 1e-3) for r in rows], "o-",
                       label=stage)
         ax.loglog([r["N"] for r in rows], [r["total_seconds"] for r in rows], "k--", label="total")
-        ax.set_xlabel("devices N (M = 20 (N/1000)^0.7)")
+        ax.set_xlabel("devices N (M = 20 (N/1000)^0.699)")
         ax.set_ylabel("seconds")
         ax.set_title(f"fixed {kind}")
         ax.grid(True, which="both", alpha=0.3)

@@ -44,6 +44,11 @@ def test_dual_bound_is_exact_on_isolated_clusters_that_fit_one_disc():
     assert coverage_dual_bound(sc.replace(n_hover_points=4)).bound == 125
 
 
+def test_swaps_never_lose_coverage_and_gain_on_clusters(small_large):
+    f1 = [_f1(small_large, greedy_disc_cover(small_large, swap_rounds=k)) for k in (0, 1, 2)]
+    assert f1[0] < f1[1] <= f1[2]
+
+
 def test_greedy_disc_is_deterministic_and_registered(small_large):
     a = solve_hover(small_large, "greedy-disc", seed=1)
     b = solve_hover(small_large, "greedy-disc", seed=1)

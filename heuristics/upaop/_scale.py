@@ -20,7 +20,10 @@ isolated clusters that each fit one disc the bound is the exact optimum (the M l
 Placement (``greedy_disc_cover``): M times, the cell whose disc (radius ``rho``, cell centres) holds the most
 uncovered devices; the hover point goes to its centre, lifted over the hills like every placement, and the
 devices it really covers there (the evaluator's test: ``d_ij <= d_max`` and ``R_ij >= R_th`` at ``Pt_max``) are
-removed from the grid, whose counts are updated in a window around it.  Deterministic (ties: the first cell).
+removed from the grid, whose counts are updated in a window around it.  Then ``GREEDY_SWAP_ROUNDS`` rounds of
+swaps: each hover point in turn is taken out and put where it now covers most uncovered devices - the best cell
+anywhere, or the best of the exact disc candidates (``disc_candidates``) of the uncovered devices near it - when
+that covers more than it lost.  Deterministic (ties: the first cell, the first candidate).
 """
 
 from __future__ import annotations
@@ -36,8 +39,11 @@ from wpcn_opt.core import Scenario, achievable_rate_bps, channel_gain
 from wpcn_opt.core._physics import ground_coverage_radius_m, squared_distance_m2
 from wpcn_opt.core._validation import check_int, check_real
 
+from ._cover import disc_candidates
+
 __all__ = ["DensityGrid", "DualBound", "coverage_dual_bound", "greedy_disc_cover", "SCALE_GRID_STEP_M",
-           "SCALE_MAX_GRID_CELLS", "DUAL_ITERATIONS"]
+           "SCALE_MAX_GRID_CELLS", "DUAL_ITERATIONS",
+           "GREEDY_SWAP_ROUNDS"]
 
 #: cell width of the density grid, m: a tenth of the paper's coverage radius (20 m); the bound's disc grows by
 #: sqrt(2) step (about 2.8 m on 19.4 m)
@@ -47,6 +53,11 @@ SCALE_MAX_GRID_CELLS = 16_000_000
 #: proportional-fitting rounds of the dual point (each one FFT over the grid); the bound falls by less than
 #: 0.5% per round after about 20 on clustered city fields (benchmarks/results/scale.md)
 DUAL_ITERATIONS = 20
+#: rounds of swaps after the greedy placement (each tries every hover point once); measured on clustered city
+#: fields, the second round adds under 0.5% of f1 (benchmarks/results/scale.md)
+GREEDY_SWAP_ROUNDS = 2
+#: exact disc candidates (the best by their count) lifted and evaluated for each swap near a hover point
+_NEAR_TRIES = 3
 #: devices whose disc footprint is gathered at once (bounds the work arrays to about 100 MB)
 _CHUNK = 200_000
 
@@ -223,69 +234,131 @@ def _covers(scenario: Scenario, tree: cKDTree, p: np.ndarray, radius: float) -> 
     return idx[ok]
 
 
-def greedy_disc_cover(scenario: Scenario, *, grid_step_m: float = SCALE_GRID_STEP_M) -> np.ndarray:
-    """(M, 3) hover points placed greedily on the density grid (module docstring).  When every device is covered
-    before M points are placed, the rest repeat the last point (no device left to serve elsewhere)."""
+def greedy_disc_cover(scenario: Scenario, *, grid_step_m: float = SCALE_GRID_STEP_M,
+                      swap_rounds: int = GREEDY_SWAP_ROUNDS) -> np.ndarray:
+    """(M, 3) hover points placed greedily on the density grid, then improved by swaps (module docstring).
+    When every device is covered before M points are placed, the rest repeat the last point (no device left to
+    serve elsewhere)."""
     sc = scenario
     m = sc.n_hover_points
     step = check_real(grid_step_m, "grid_step_m", owner="greedy_disc_cover", lo=0.1, hi=100.0)
+    swap_rounds = check_int(swap_rounds, "swap_rounds", owner="greedy_disc_cover", lo=0, hi=1000)
     rho = _bound_radius_m(sc)
     grid = DensityGrid(sc, step, pad_m=0.0)
-    s = grid.step_m
-    kernel = _disc_kernel(rho / s)
+    kernel = _disc_kernel(rho / grid.step_m)
     r = kernel.shape[0] // 2
-    hist = grid.hist.copy()
-    gain = _disc_sum(hist, kernel)
-    # cells whose lifted hover point would stand above the ceiling cannot hold one
-    xy = grid.centre(*np.meshgrid(np.arange(grid.nx), np.arange(grid.ny), indexing="ij"))
-    inside = ((xy[:, 0] <= sc.area_x_m[1]) & (xy[:, 1] <= sc.area_y_m[1])).reshape(grid.nx, grid.ny)
-    gain[~inside] = -1.0
+    hist = grid.hist.copy()                  # uncovered devices per cell
+    gain = _disc_sum(hist, kernel)           # uncovered devices in each cell's disc
+    # cells outside the area, and cells whose lifted hover point would stand above the ceiling, hold none
+    cx = grid.centre(np.arange(grid.nx), np.zeros(grid.nx, dtype=np.int64))[:, 0]
+    cy = grid.centre(np.zeros(grid.ny, dtype=np.int64), np.arange(grid.ny))[:, 1]
+    gain[cx > sc.area_x_m[1], :] = -1.0
+    gain[:, cy > sc.area_y_m[1]] = -1.0
     live = np.flatnonzero(gain.ravel() > 0)
-    z_lo, z_hi = sc.hover_z_bounds_m(xy[live, 0], xy[live, 1])
-    z_live = np.maximum(z_lo, sc.terrain.height(xy[live, 0], xy[live, 1]) + sc.clearance_m)
+    lx, ly = cx[live // grid.ny], cy[live % grid.ny]
+    z_lo, z_hi = sc.hover_z_bounds_m(lx, ly)
+    z_live = np.maximum(z_lo, sc.terrain.height(lx, ly) + sc.clearance_m)
     flat = gain.reshape(-1)
     flat[live[z_live > z_hi + 1e-12]] = -1.0
     tree = cKDTree(sc.devices_m)
-    covered = np.zeros(sc.n_devices, dtype=bool)
-    out = []
+    count = np.zeros(sc.n_devices, dtype=np.int64)   # chosen hover points covering each device
+
     def lifted(p):
+        """The hover point above (x, y) = p, lifted over the hills, and every device it covers."""
         zlo, zhi = sc.hover_z_bounds_m(p[:1], p[1:])
         z = float(np.clip(max(float(zlo[0]), float(sc.terrain.height(p[:1], p[1:])[0]) + sc.clearance_m),
                           zlo[0], zhi[0]))
         reach = sc.coverage_radius_m if sc.above_ground else float(ground_coverage_radius_m(z, sc.coverage_radius_m))
         q = np.array([p[0], p[1], z])
-        new = _covers(sc, tree, q, reach)
-        return q, new[~covered[new]]
+        return q, _covers(sc, tree, q, reach)
 
-    while len(out) < m:
+    def best():
+        """(cell, hover point, devices it covers, of them the uncovered) at the cell of most uncovered devices:
+        its centre, the centre of the plateau of equally good cells around it, or the centroid of the uncovered
+        devices its disc holds, whichever covers most (cell counts place devices at cell centres)."""
         c = int(np.argmax(flat))
         if flat[c] <= 0:
-            break
+            return c, None, None, None
         gx, gy = divmod(c, grid.ny)
-        # the cell's centre, the centre of the plateau of equally good cells around it, and the centroid of the
-        # uncovered devices its disc holds: the one covering most (cell counts place devices at cell centres)
         x0, x1, y0, y1 = max(gx - r, 0), min(gx + r + 1, grid.nx), max(gy - r, 0), min(gy + r + 1, grid.ny)
         px, py = np.nonzero(gain[x0:x1, y0:y1] == flat[c])
-        tries = [xy[c], grid.centre(px + x0, py + y0).mean(axis=0)]
-        first = lifted(xy[c])
-        if first[1].size:
-            tries.append(sc.devices_m[first[1]].mean(axis=0))
-        q, new = max((lifted(p) for p in tries), key=lambda t: t[1].size)
-        if new.size == 0:  # the cell's devices are out of reach at its lifted altitude: never again
-            flat[c] = -1.0
-            continue
-        out.append(q)
-        covered[new] = True
-        np.subtract.at(hist, (grid.ix[new], grid.iy[new]), 1.0)
-        # recount the window whose discs hold a removed device
-        x0, x1 = max(int(grid.ix[new].min()) - r, 0), min(int(grid.ix[new].max()) + r + 1, grid.nx)
-        y0, y1 = max(int(grid.iy[new].min()) - r, 0), min(int(grid.iy[new].max()) + r + 1, grid.ny)
+        centre = np.array([cx[gx], cy[gy]])
+        tries = [centre, grid.centre(px + x0, py + y0).mean(axis=0)]
+        q0, all0 = lifted(centre)
+        new0 = all0[count[all0] == 0]
+        if new0.size:
+            tries.append(sc.devices_m[new0].mean(axis=0))
+        found = []
+        for p in tries:
+            q, every = lifted(p)
+            found.append((q, every, every[count[every] == 0]))
+        q, every, new = max(found, key=lambda t: t[2].size)
+        return c, q, every, new
+
+    def regrid(devices, sign):
+        """Devices leave (sign -1) or rejoin (+1) the uncovered; the discs holding them are recounted."""
+        if devices.size == 0:
+            return
+        np.add.at(hist, (grid.ix[devices], grid.iy[devices]), float(sign))
+        x0, x1 = max(int(grid.ix[devices].min()) - r, 0), min(int(grid.ix[devices].max()) + r + 1, grid.nx)
+        y0, y1 = max(int(grid.iy[devices].min()) - r, 0), min(int(grid.iy[devices].max()) + r + 1, grid.ny)
         a0, a1 = max(x0 - r, 0), min(x1 + r, grid.nx)
         b0, b1 = max(y0 - r, 0), min(y1 + r, grid.ny)
         local = _disc_sum(hist[a0:a1, b0:b1], kernel)[x0 - a0:x1 - a0, y0 - b0:y1 - b0]
         win = gain[x0:x1, y0:y1]
         gain[x0:x1, y0:y1] = np.where(win < 0, win, local)
-    if not out:  # no cell covers a device: one point at the area's centre, at the ceiling
-        out = [np.array([np.mean(sc.area_x_m), np.mean(sc.area_y_m), sc.hover_altitude_m[1]])]
-    q = np.array(out)
+
+    points, sets = [], []
+    while len(points) < m:
+        c, q, every, new = best()
+        if q is None:
+            break
+        if new.size == 0:  # the cell's devices are out of reach at its lifted altitude: never again
+            flat[c] = -1.0
+            continue
+        points.append(q)
+        sets.append(every)
+        count[every] += 1
+        regrid(new, -1)
+    def best_near(q):
+        """The hover point covering most uncovered devices among the exact disc candidates (``disc_candidates``)
+        of the uncovered devices within 2 rho of ``q``: the best few by their count at radius rho, lifted."""
+        near = np.asarray(tree.query_ball_point(q[:2], 2.0 * rho), dtype=np.int64)
+        near = near[count[near] == 0]
+        if near.size == 0:
+            return None, None, None
+        cand = disc_candidates(sc.devices_m[near], rho * (1 - 1e-9))
+        sizes = cKDTree(sc.devices_m[near]).query_ball_point(cand, rho, return_length=True)
+        top = np.argsort(-sizes, kind="stable")[:_NEAR_TRIES]
+        found = []
+        for p in cand[top]:
+            q2, every = lifted(p)
+            found.append((q2, every, every[count[every] == 0]))
+        return max(found, key=lambda t: t[2].size)
+
+    # swaps: take a hover point out and put it where it now covers most (the best cell anywhere, or the best
+    # exact disc near where it was), if that covers more than it lost
+    for _ in range(swap_rounds):
+        improved = False
+        for j in range(len(points)):
+            count[sets[j]] -= 1
+            lost = sets[j][count[sets[j]] == 0]
+            regrid(lost, +1)
+            c, q, every, new = best()
+            qn, every_n, new_n = best_near(points[j])
+            if qn is not None and (q is None or new_n.size > new.size):
+                q, every, new = qn, every_n, new_n
+            if q is not None and new.size > lost.size:
+                points[j], sets[j] = q, every
+                count[every] += 1
+                regrid(new, -1)
+                improved = True
+            else:
+                count[sets[j]] += 1
+                regrid(lost, -1)
+        if not improved:
+            break
+    if not points:  # no cell covers a device: one point at the area's centre, at the ceiling
+        points = [np.array([np.mean(sc.area_x_m), np.mean(sc.area_y_m), sc.hover_altitude_m[1]])]
+    q = np.array(points)
     return np.concatenate([q, np.repeat(q[-1:], m - len(q), axis=0)])[:m]
