@@ -314,7 +314,7 @@ def _run_large(scenario: Scenario, config: PipelineConfig, *, progress: bool, ma
         f"{LARGE_MIN_HOVER_POINTS}")
     path = {"path": "large", "reason": why, "hover": "greedy-disc", "bound": None if dual is None else dual.to_dict(),
             "order": "lkh-3" if scenario.n_hover_points > TSP_EXACT_MAX and config.order == "tsp" else config.order,
-            "route": "per-segment straight or climb-cruise-descend", "refine": "powers (waypoints NLP off)"}
+            "route": "per-segment: straight, climb-cruise-descend or detour", "refine": "powers (waypoints NLP off)"}
     plan = plan.replace(provenance={**plan.provenance, "pipeline": path})
     return PipelineResult(plan=plan, heuristic_plan=heuristic_plan, config=config, stage_seconds=seconds,
                           hover_result=hover, route_result=None, refine_report=report, verify_result=verdict,
