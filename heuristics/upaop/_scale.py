@@ -43,13 +43,20 @@ from ._cover import disc_candidates
 
 __all__ = ["DensityGrid", "DualBound", "coverage_dual_bound", "greedy_disc_cover", "SCALE_GRID_STEP_M",
            "SCALE_MAX_GRID_CELLS", "DUAL_ITERATIONS",
-           "GREEDY_SWAP_ROUNDS"]
+           "GREEDY_SWAP_ROUNDS", "DUAL_STENCIL_ENTRIES",
+           "DUAL_GRID_STEP_RANGE_M", "dual_grid_step_m"]
 
 #: cell width of the density grid, m: a tenth of the paper's coverage radius (20 m); the bound's disc grows by
 #: sqrt(2) step (about 2.8 m on 19.4 m)
 SCALE_GRID_STEP_M = 2.0
 #: most cells of the density grid (a float64 array of 128 MB); a larger area gets wider cells
 SCALE_MAX_GRID_CELLS = 16_000_000
+#: entries of the bound's device x cell stencil (int32 cell indices and float64 weights: about 0.7 GB of work
+#: arrays); fewer devices get finer cells
+DUAL_STENCIL_ENTRIES = 60_000_000
+#: range of the bound's cell width, m: below 0.5 m the cell margin (step / sqrt(2)) is under 2% of the disc
+#: radius and finer cells buy little
+DUAL_GRID_STEP_RANGE_M = (0.5, SCALE_GRID_STEP_M)
 #: proportional-fitting rounds of the dual point (each one FFT over the grid); the bound falls by less than
 #: 0.5% per round after about 20 on clustered city fields (benchmarks/results/scale.md)
 DUAL_ITERATIONS = 20
@@ -165,14 +172,24 @@ def _device_stencil(grid: DensityGrid, devices_m: np.ndarray, radius_m: float) -
     return np.concatenate(runs), np.concatenate([[0], np.cumsum(lengths)[:-1]])
 
 
+def dual_grid_step_m(scenario: Scenario) -> float:
+    """The bound's cell width: the finest in ``DUAL_GRID_STEP_RANGE_M`` whose device x cell stencil holds at most
+    ``DUAL_STENCIL_ENTRIES`` entries (about pi (rho / step)^2 per device), m."""
+    rho = _bound_radius_m(scenario)
+    step = rho * np.sqrt(np.pi * scenario.n_devices / DUAL_STENCIL_ENTRIES)
+    return float(np.clip(step, *DUAL_GRID_STEP_RANGE_M))
+
+
 def coverage_dual_bound(scenario: Scenario, *, n_hover_points: int | None = None,
-                        grid_step_m: float = SCALE_GRID_STEP_M, iterations: int = DUAL_ITERATIONS) -> DualBound:
-    """The LP-dual upper bound of distinct coverage (module docstring), in O(iterations x N x (rho / step)^2)."""
+                        grid_step_m: float | None = None, iterations: int = DUAL_ITERATIONS) -> DualBound:
+    """The LP-dual upper bound of distinct coverage (module docstring), in O(iterations x N x (rho / step)^2).
+    ``grid_step_m``: the cell width (default ``dual_grid_step_m``: finer cells, a tighter bound, more work)."""
     t0 = time.perf_counter()
     sc = scenario
     m = sc.n_hover_points if n_hover_points is None else check_int(
         n_hover_points, "n_hover_points", owner="coverage_dual_bound", lo=1)
-    step = check_real(grid_step_m, "grid_step_m", owner="coverage_dual_bound", lo=0.1, hi=100.0)
+    step = dual_grid_step_m(sc) if grid_step_m is None else check_real(
+        grid_step_m, "grid_step_m", owner="coverage_dual_bound", lo=0.1, hi=100.0)
     iterations = check_int(iterations, "iterations", owner="coverage_dual_bound", lo=0, hi=10_000)
     rho = _bound_radius_m(sc)
     grid = DensityGrid(sc, step, pad_m=rho + 4 * step)
