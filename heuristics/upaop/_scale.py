@@ -54,9 +54,9 @@ SCALE_MAX_GRID_CELLS = 16_000_000
 #: entries of the bound's device x cell stencil (int32 cell indices and float64 weights: about 0.7 GB of work
 #: arrays); fewer devices get finer cells
 DUAL_STENCIL_ENTRIES = 60_000_000
-#: range of the bound's cell width, m: below 0.5 m the cell margin (step / sqrt(2)) is under 2% of the disc
-#: radius and finer cells buy little
-DUAL_GRID_STEP_RANGE_M = (0.5, SCALE_GRID_STEP_M)
+#: range of the bound's cell width, m: at 1 m the cell margin (step / sqrt(2)) is under 4% of the disc radius,
+#: and finer cells cost their square for about 1% of bound (0.5 m: 8 s against 1 s on 1000 devices)
+DUAL_GRID_STEP_RANGE_M = (1.0, SCALE_GRID_STEP_M)
 #: proportional-fitting rounds of the dual point (each one FFT over the grid); the bound falls by less than
 #: 0.5% per round after about 20 on clustered city fields (benchmarks/results/scale.md)
 DUAL_ITERATIONS = 20
