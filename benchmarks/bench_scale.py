@@ -123,6 +123,23 @@ def _fit(rows) -> dict:
     return out
 
 
+def _local_slopes(rows) -> dict:
+    """Per sweep and stage: the log-log slope of the stage's seconds between the sweep's two largest points (in N
+    for ``density`` and ``area``, where M grows as N^0.7 too; in M for ``hover``)."""
+    import math
+
+    out = {}
+    for kind, var in (("density", "N"), ("area", "N"), ("hover", "M")):
+        pts = sorted((r for r in rows if r["kind"] == kind and "error" not in r), key=lambda r: r[var])
+        if len(pts) < 2:
+            continue
+        a, b = pts[-2], pts[-1]
+        out[kind] = {"var": var, "from": a[var], "to": b[var], "slopes": {
+            st: math.log(b["stage_seconds"][st] / a["stage_seconds"][st]) / math.log(b[var] / a[var])
+            for st in STAGES if a["stage_seconds"].get(st, 0) > 0 and b["stage_seconds"].get(st, 0) > 0}}
+    return out
+
+
 def _markdown(res: dict) -> str:
     lines = ["# City-size scaling of the large path", "",
              f"{res['date']} on {res['machine']} ({res['cores']} cores, Python {res['python']}); one BLAS thread "
@@ -156,6 +173,11 @@ def _markdown(res: dict) -> str:
               "| stage | a (N) | b (M) |", "|---|---:|---:|"]
     for stage, e in res["exponents"].items():
         lines.append(f"| {stage} | {e['N']:.2f} | {e['M']:.2f} |")
+    lines += ["", "## Local growth (log-log slope between each sweep's two largest points)", "",
+              "| sweep | between | " + " | ".join(STAGES) + " |", "|---|---|" + "---:|" * len(STAGES)]
+    for kind, loc in res["local_slopes"].items():
+        lines.append(f"| {kind} | {loc['var']} = {loc['from']} .. {loc['to']} | "
+                     + " | ".join(f"{loc['slopes'][st]:.2f}" if st in loc["slopes"] else "" for st in STAGES) + " |")
     lines += ["", "## Paper scenario 4 end to end (coverage bound included)", "",
               "| path | " + " | ".join(STAGES) + " | total s | f1 | bound | f1/bound |",
               "|---|" + "---:|" * (len(STAGES) + 4)]
@@ -184,8 +206,14 @@ def _targets(res: dict) -> list[str]:
         out.append(f"least f1/bound {worst:.3f} (target >= {TARGET_COVERAGE}): "
                    f"{'met' if worst >= TARGET_COVERAGE else 'NOT met'} against this bound")
     for stage, e in res["exponents"].items():
-        out.append(f"{stage}: N^{e['N']:.2f} M^{e['M']:.2f} (targets N^{TARGET_N_EXPONENT}, M^{TARGET_M_EXPONENT}): "
+        out.append(f"{stage}: fitted N^{e['N']:.2f} M^{e['M']:.2f} (targets N^{TARGET_N_EXPONENT}, "
+                   f"M^{TARGET_M_EXPONENT}): "
                    + ("met" if e["N"] <= TARGET_N_EXPONENT and e["M"] <= TARGET_M_EXPONENT else "NOT met"))
+    for kind, loc in res["local_slopes"].items():
+        limit = TARGET_M_EXPONENT if loc["var"] == "M" else TARGET_N_EXPONENT
+        over = [f"{st} {v:.2f}" for st, v in loc["slopes"].items() if v > limit]
+        out.append(f"local slopes in {loc['var']} ({kind}, {loc['from']} .. {loc['to']}) above {limit}: "
+                   + (", ".join(over) + " (NOT met)" if over else "none (met)"))
     for r in res["paper4"]:
         if "error" not in r:
             met = "met" if r["total_seconds"] < TARGET_PAPER4_SECONDS else "NOT met"
@@ -228,7 +256,10 @@ def _plot(res: dict, path: Path) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="N up to 10,000 only")
+    ap.add_argument("--render", action="store_true", help="only redraw the report from results/scale.json")
     args = ap.parse_args(argv)
+    if args.render:
+        return _write(json.loads((OUT / "scale.json").read_text()))
     sizes = QUICK_SIZES if args.quick else SIZES
     res = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "machine": platform.machine(),
            "cores": os.cpu_count(), "python": platform.python_version(), "points": [], "paper4": []}
@@ -240,7 +271,12 @@ def main(argv=None) -> int:
         r = _run(spec)
         res["points"].append(r)
         print(json.dumps(r), flush=True)
+    return _write(res)
+
+
+def _write(res: dict) -> int:
     res["exponents"] = _fit(res["points"])
+    res["local_slopes"] = _local_slopes(res["points"])
     res["targets"] = _targets(res)
     OUT.mkdir(exist_ok=True)
     (OUT / "scale.json").write_text(json.dumps(res, indent=1) + "\n")
