@@ -90,3 +90,13 @@ def test_pipeline_path_by_size_and_the_large_run(small_large):
     for name in ("hover_points", "waypoints"):
         assert np.array_equal(getattr(again.plan, name), getattr(r.plan, name)), name
     assert again.plan.objectives == r.plan.objectives and again.coverage_bound == r.coverage_bound
+
+
+def test_many_points_without_elkai_name_the_extra(monkeypatch):
+    import sys
+
+    from wpcn_opt.core._errors import MissingDependency
+    monkeypatch.setitem(sys.modules, "elkai", None)   # import elkai now raises ImportError
+    p = np.random.default_rng(4).uniform(0, 1000, (TSP_EXACT_MAX + 1, 3))
+    with pytest.raises(MissingDependency, match=r"wpcn-opt\[scale\]"):
+        tsp_tour(p)

@@ -57,11 +57,11 @@ DUAL_STENCIL_ENTRIES = 60_000_000
 #: range of the bound's cell width, m: at 1 m the cell margin (step / sqrt(2)) is under 4% of the disc radius,
 #: and finer cells cost their square for about 1% of bound (0.5 m: 8 s against 1 s on 1000 devices)
 DUAL_GRID_STEP_RANGE_M = (1.0, SCALE_GRID_STEP_M)
-#: proportional-fitting rounds of the dual point (each one FFT over the grid); the bound falls by less than
-#: 0.5% per round after about 20 on clustered city fields (benchmarks/results/scale.md)
+#: proportional-fitting rounds of the dual point; on a clustered field of 1000 devices (2 m cells) the bound
+#: is 918 after none, 830 after 5, 813 after 20 and 811 after 50 (docs/scale.md)
 DUAL_ITERATIONS = 20
-#: rounds of swaps after the greedy placement (each tries every hover point once); measured on clustered city
-#: fields, the second round adds under 0.5% of f1 (benchmarks/results/scale.md)
+#: rounds of swaps after the greedy placement (each tries every hover point once); on the benchmark's field of
+#: 1000 devices f1 is 617 after none, 632 after one, 634 after two, 638 after four (docs/scale.md)
 GREEDY_SWAP_ROUNDS = 2
 #: exact disc candidates (the best by their count) lifted and evaluated for each swap near a hover point
 _NEAR_TRIES = 3

@@ -31,7 +31,8 @@ ORDER_METHODS = ("as-is", "tsp")
 HELD_KARP_MAX = 12
 #: largest M ordered exactly (Held-Karp, then the integer program, seconds at M = 40); larger M goes to LKH-3
 TSP_EXACT_MAX = 60
-#: LKH-3 runs (restarts) per tour: one is within 0.01% of ten on 500 random points in 5 km, 4 s against 26 s
+#: LKH-3 runs (restarts) per tour: on 500 random points in 5 km one run gave the tour length of three (4 s; ten
+#: runs took 26 s)
 LKH_RUNS = 1
 
 elkai = OptionalModule("elkai", extra="scale", purpose=f"Ordering more than {TSP_EXACT_MAX} hover points")
