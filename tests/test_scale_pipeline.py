@@ -75,6 +75,13 @@ def test_segment_waypoints_clear_the_terrain_and_chunks_agree(small_large):
     nodes = np.concatenate([q[:, None], whole, np.roll(q, -1, axis=0)[:, None]], axis=1)
     assert segment_clearance_m(sc.terrain, nodes[:, :-1], nodes[:, 1:]).min() >= sc.clearance_m
     assert (cl >= sc.clearance_m).all()
+    # this field needs all three layouts: straight, climb-cruise-descend, and a detour around a hill above Zmax
+    b = np.roll(q, -1, axis=0)
+    d = b[:, :2] - q[:, :2]
+    normal = np.column_stack([-d[:, 1], d[:, 0]]) / np.linalg.norm(d, axis=1)[:, None]
+    lateral = np.abs(((whole[:, :, :2] - q[:, None, :2]) * normal[:, None]).sum(-1)).max(axis=1)
+    climbs = whole[:, :, 2].max(axis=1) > np.maximum(q[:, 2], b[:, 2]) + 1e-9
+    assert (lateral > 10).sum() >= 1 and (climbs & (lateral < 1e-6)).sum() >= 1 and (~climbs).sum() >= 1
 
 
 def test_pipeline_path_by_size_and_the_large_run(small_large):
