@@ -31,7 +31,8 @@ PLAN_FLAGS = {"hover_algorithm": "--hover-algorithm", "hover_pop_size": "--hover
               "hover_generations": "--hover-generations", "selection": "--selection", "order": "--order",
               "route_algorithm": "--route-algorithm", "n_waypoints": "-K", "route_pop_size": "--route-pop",
               "route_iterations": "--route-iterations", "coverage_mode": "--mode", "seed": "--seed",
-              "battery_wh": "--battery-wh", "battery_reserve": "--reserve", "speed": "--speed", "home": "--home"}
+              "battery_wh": "--battery-wh", "battery_reserve": "--reserve", "speed": "--speed", "home": "--home",
+              "scale": "--scale", "workers": "--workers"}
 
 
 def register(sub) -> None:
@@ -93,6 +94,17 @@ def register(sub) -> None:
                    help="cruise speed: the minimum-power speed (the paper's), the maximum-range speed or m/s "
                         "(default: the scenario's, min-power for paper scenarios, max-range for sites)")
     p.add_argument("--report", metavar="FILE", help="also write the summary as JSON (default: none)")
+    from ..pipeline import SCALE_PATHS
+    p.add_argument("--scale", choices=SCALE_PATHS, default=d.scale,
+                   help="paper or city-size algorithms; auto: by size (docs/scale.md; default %(default)s)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run the large path's per-segment work on this Dask scheduler (needs pip install "
+                        '"wpcn-opt[dask]"; default: none, in this process)')
+    g.add_argument("--workers", type=int, metavar="N",
+                   help="run it on a Dask LocalCluster of N worker processes (default: none, in this process)")
+    p.add_argument("--timeout", type=float, default=30.0, metavar="S",
+                   help="seconds to wait for the Dask scheduler and its first worker")
     add_quiet(p)
     p.set_defaults(handler=_plan, stdout_ok=True, flags=PLAN_FLAGS)
 
@@ -156,7 +168,8 @@ def _plan(args) -> int:
                             route_algorithm=route, n_waypoints=args.waypoints, route_pop_size=args.route_pop,
                             route_iterations=args.route_iterations, refine=not args.no_refine,
                             refine_hover=args.refine_hover, coverage_mode=args.mode, seed=args.seed,
-                            speed=_speed(args.speed), battery_wh=args.battery_wh, battery_reserve=args.reserve)
+                            speed=_speed(args.speed), battery_wh=args.battery_wh, battery_reserve=args.reserve,
+                            scale=args.scale)
     scenario = load_scenario(args.scenario, seed=args.scenario_seed)
     if args.home is not None:
         if scenario.has_home:
@@ -166,7 +179,16 @@ def _plan(args) -> int:
     for path in (args.output, args.report):
         if path and path != STDOUT and not (Path(path).parent if str(Path(path).parent) else Path(".")).is_dir():
             raise ValidationError(f"Cannot write '{path}': the folder '{Path(path).parent}' does not exist.")
-    result = run_pipeline(scenario, config, progress=show_progress(args.quiet))
+    session = None
+    if args.scheduler is not None or args.workers is not None:
+        from ..experiments import dask_session
+        session = dask_session(args.scheduler, args.workers, args.timeout)
+    try:
+        result = run_pipeline(scenario, config, progress=show_progress(args.quiet),
+                              mapper=None if session is None else session.map)
+    finally:
+        if session is not None:
+            session.close()
     emit_json(result.plan.to_dict(), args.output, args)
     summary = result.summary()
     if args.report:
