@@ -6,11 +6,7 @@ import math
 
 import numpy as np
 
-__all__ = ["levy_step", "mantegna_sigma", "LEVY_DRAWS"]
-
-#: how the two variates of Mantegna's ratio are drawn: "normal" (Yang and Deb's cuckoo search code: u ~
-#: N(0, sigma^2), v ~ N(0, 1)) or "uniform" (Mirjalili's dragonfly code: u = sigma r1, v = r2, r1, r2 ~ U(0, 1))
-LEVY_DRAWS = ("normal", "uniform")
+__all__ = ["levy_step", "mantegna_sigma"]
 
 
 def mantegna_sigma(beta: float) -> float:
@@ -19,14 +15,9 @@ def mantegna_sigma(beta: float) -> float:
             / (math.gamma((1 + beta) / 2) * beta * 2 ** ((beta - 1) / 2))) ** (1 / beta)
 
 
-def levy_step(rng: np.random.Generator, shape, beta: float = 1.5, *, draws: str = "normal",
-              scale: float = 1.0) -> np.ndarray:
-    """Mantegna's Levy step ``scale * u / |v|^(1/beta)`` of index ``beta``, with ``u``, ``v`` drawn as ``draws``
-    says (``LEVY_DRAWS``); "uniform" steps are positive."""
+def levy_step(rng: np.random.Generator, shape, beta: float = 1.5, *, scale: float = 1.0) -> np.ndarray:
+    """Mantegna's Levy step ``scale * u / |v|^(1/beta)`` of index ``beta``, u ~ N(0, sigma^2), v ~ N(0, 1): a
+    symmetric, heavy-tailed step, as the reference codes draw it (Yang and Deb's cuckoo search, Mirjalili's
+    dragonfly ``Levy.m``: ``u = randn * sigma``, ``v = randn``)."""
     sigma = mantegna_sigma(beta)
-    if draws == "normal":
-        return scale * rng.normal(0.0, sigma, shape) / np.abs(rng.normal(0.0, 1.0, shape)) ** (1 / beta)
-    if draws == "uniform":
-        r1, r2 = rng.random(shape), rng.random(shape)
-        return scale * r1 * sigma / np.abs(r2) ** (1 / beta)
-    raise ValueError(f"draws must be one of {LEVY_DRAWS}, not {draws!r}")
+    return scale * rng.normal(0.0, sigma, shape) / np.abs(rng.normal(0.0, 1.0, shape)) ** (1 / beta)

@@ -152,18 +152,21 @@ def test_mssa_follower_matrix_is_the_sequential_chain():
     np.testing.assert_allclose(follower_matrix(5) @ np.vstack([lead, foll]), np.array(seq))
 
 
-def test_levy_step_is_seeded_and_follows_mantegna():
-    a = levy_step(np.random.default_rng(5), (3, 7), draws="uniform", scale=0.01)
-    b = levy_step(np.random.default_rng(5), (3, 7), draws="uniform", scale=0.01)
+def test_levy_step_is_seeded_symmetric_and_follows_mantegna():
+    a = levy_step(np.random.default_rng(5), (3, 7), scale=0.01)
+    b = levy_step(np.random.default_rng(5), (3, 7), scale=0.01)
     np.testing.assert_array_equal(a, b)
-    assert a.shape == (3, 7) and np.all(a > 0)
-    # the dragonfly form: 0.01 r1 sigma / r2^(1/beta) with r1, r2 the generator's next two uniform arrays
-    r = np.random.default_rng(5).random((2, 3, 7))
-    np.testing.assert_allclose(a, 0.01 * r[0] * mantegna_sigma(1.5) / r[1] ** (1 / 1.5), rtol=1e-15)
+    # Mantegna's form: 0.01 u / |v|^(1/beta), u ~ N(0, sigma^2), v ~ N(0, 1), the generator's next two draws
+    rng = np.random.default_rng(5)
+    u, v = rng.normal(0.0, mantegna_sigma(1.5), (3, 7)), rng.normal(0.0, 1.0, (3, 7))
+    np.testing.assert_allclose(a, 0.01 * u / np.abs(v) ** (1 / 1.5), rtol=1e-15)
     assert mantegna_sigma(1.5) == pytest.approx(0.6965745025576967, rel=1e-14)   # Yang's sigma_u at beta 1.5
-    # the cuckoo form has heavy tails on both sides: more mass beyond 10 sigma than a normal's ~1e-23
+    # symmetric (MODA's Eq. 3.8 flight X + Levy X must not drift one way) with heavy tails on both sides: more
+    # mass beyond 10 sigma than a normal's ~1e-23
     c = levy_step(np.random.default_rng(1), 200_000)
-    assert (c < 0).any() and (c > 0).any() and (np.abs(c) > 10 * mantegna_sigma(1.5)).mean() > 1e-3
+    assert abs((c > 0).mean() - 0.5) < 0.01 and abs(np.median(c)) < 0.02
+    assert (np.abs(c) > 10 * mantegna_sigma(1.5)).mean() > 1e-3
+    assert (c < -10 * mantegna_sigma(1.5)).mean() > 4e-4 and (c > 10 * mantegna_sigma(1.5)).mean() > 4e-4
 
 
 def test_small_front_is_mutually_non_dominated(res):
@@ -201,3 +204,20 @@ def test_moda_and_mssa_use_their_papers_archives():
     from wpcn_opt.heuristics.upaop import MODA, MSSA
     from wpcn_opt.heuristics.upaop._archive import GridArchive
     assert MODA.archive_class is GridArchive and MSSA.archive_class is Archive
+
+
+def test_moda_neighbourhood_readings():
+    from wpcn_opt.heuristics.upaop import MODA
+    # 20 dragonflies uniform in a unit box of 540 variables (scenario 1's size), radius half the range: no pair
+    # is within r in every coordinate, while the Euclidean reading (|dX| <= |r|, typical |dX| = sqrt(540 / 6))
+    # makes most pairs neighbours
+    X = np.random.default_rng(0).random((20, 540))
+    r = np.full(540, 0.5)
+    per_dim = MODA(pop_size=20, generations=10)._neighbours(X, r)
+    eucl = MODA(pop_size=20, generations=10, neighbourhood="euclidean")._neighbours(X, r)
+    assert not per_dim.any()
+    assert eucl.mean() > 0.5 and not eucl.diagonal().any()
+    # close pairs are neighbours under both readings
+    Y = np.vstack([X[0], X[0] + 0.01])
+    for nb in ("per-dimension", "euclidean"):
+        assert MODA(pop_size=20, generations=10, neighbourhood=nb)._neighbours(Y, r)[0, 1]

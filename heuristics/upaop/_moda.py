@@ -2,7 +2,9 @@
 swarm.  Equation numbers are the paper's; where the paper leaves a value open, the authors' MODA code decides.
 
 Each dragonfly i has a position X_i and a step dX_i.  Its neighbours are the other dragonflies within the
-radius r of it in every coordinate.  Per generation t of T (the paper's pseudo-code of DA and MODA):
+radius r of it in every coordinate (``neighbourhood="per-dimension"``, the authors' code; ``"euclidean"``: within
+the length of the radius vector, |X_i - X_j| <= |r|, a reading offered for sensitivity runs only).  Per
+generation t of T (the paper's pseudo-code of DA and MODA):
 
 - schedules (MODA code): r = (ub - lb) (1/4 + 2 t / T); w = 0.9 - 0.7 t / T; my_c = max(0, 0.1 - 0.2 t / T);
   s = a = c = e = my_c and f = 2 rand while t < 3 T / 4, then s = a = c = e = my_c / t (my_c is 0 there);
@@ -11,7 +13,9 @@ radius r of it in every coordinate.  Per generation t of T (the paper's pseudo-c
   neighbours j; F_i = X+ - X_i (Eq. 3.4); E_i = X- + X_i (Eq. 3.5);
 - a dragonfly with at least one neighbour: dX = s S + a A + c C + f F + e E + w dX (Eq. 3.6), clipped to
   dX_max = (ub - lb) / 10, and X = X + dX (Eq. 3.7); one without: a Levy flight X = X + Levy(d) X (Eq. 3.8),
-  Levy = 0.01 r1 sigma / |r2|^(1/beta), r1, r2 ~ U(0, 1) (Eq. 3.9), sigma of Eq. 3.10, beta = 1.5; dX = 0;
+  Levy = 0.01 r1 sigma / |r2|^(1/beta) (Eq. 3.9), sigma of Eq. 3.10, beta = 1.5; dX = 0.  The paper's text calls
+  r1, r2 random numbers in [0, 1], which makes every flight positive and drifts hover points to the area's far
+  edges; the authors' ``Levy.m`` draws them normal (``randn``), Mantegna's symmetric step, which is followed;
 - positions are clipped to the bounds.
 
 The authors' code differs from the paper's pseudo-code, which is followed here: it applies Eq. 3.6 only when the
@@ -28,17 +32,24 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.distance import cdist
 
+from wpcn_opt.core._registry import choice
+
 from .._operators import levy_step
 from ._archive import ArchiveAlgorithm, GridArchive
 from ._base import Run
 from ._init import random_population
 
-__all__ = ["MODA", "LEVY_SCALE", "LEVY_BETA"]
+__all__ = ["MODA", "LEVY_SCALE", "LEVY_BETA", "NEIGHBOURHOODS", "DEFAULT_NEIGHBOURHOOD"]
 
 #: the 0.01 of Eq. 3.9
 LEVY_SCALE = 0.01
 #: beta of Eq. 3.9-3.10 (the paper: a constant, 1.5)
 LEVY_BETA = 1.5
+#: who is a neighbour of dragonfly i: "per-dimension" (within r in every coordinate, the authors' code) or
+#: "euclidean" (|X_i - X_j| <= |r|, the Euclidean length of the per-coordinate radius vector)
+NEIGHBOURHOODS = ("per-dimension", "euclidean")
+#: the authors' test; "euclidean" exists for the sensitivity run experiments/moda_neighbourhood.py
+DEFAULT_NEIGHBOURHOOD = "per-dimension"
 
 
 class MODA(ArchiveAlgorithm):
@@ -46,6 +57,7 @@ class MODA(ArchiveAlgorithm):
 
     name = "moda"
     archive_class = GridArchive
+    _params = {"neighbourhood": choice(DEFAULT_NEIGHBOURHOOD, *NEIGHBOURHOODS)}
 
     def _start(self, run: Run):
         enc = run.encoding
@@ -62,6 +74,16 @@ class MODA(ArchiveAlgorithm):
         sace = my_c if t < 3 * T / 4 else my_c / t
         return w, sace, sace, sace, 2.0 * rng.random(), sace
 
+    def _neighbours(self, X, r) -> np.ndarray:
+        """Boolean matrix: j is a neighbour of i (never i itself) for the radius vector ``r``."""
+        if self.neighbourhood == "euclidean":
+            nb = cdist(X, X) <= np.linalg.norm(r)  # |X_i - X_j| <= |r|
+        else:
+            rs = np.where(r > 0, r, 1.0)  # a fixed variable (lower bound = upper bound) never separates
+            nb = cdist(X / rs, X / rs, "chebyshev") <= 1.0  # |X_i - X_j| <= r in every coordinate
+        np.fill_diagonal(nb, False)
+        return nb
+
     def _move(self, run: Run, t, archive, X, CV):
         enc, rng = run.encoding, run.rng
         span, dmax, dX = enc.xu - enc.xl, self._dmax, self._dX
@@ -69,9 +91,7 @@ class MODA(ArchiveAlgorithm):
         w, s, a, c, f, e = self._weights(t, rng)
         food = self._food(archive, X, CV)  # no feasible solution yet: the least-violating dragonfly
         enemy = archive.enemy() if len(archive) else food
-        rs = np.where(r > 0, r, 1.0)  # a fixed variable (lower bound = upper bound) never separates
-        nb = cdist(X / rs, X / rs, "chebyshev") <= 1.0  # |X_i - X_j| <= r in every coordinate
-        np.fill_diagonal(nb, False)
+        nb = self._neighbours(X, r)
         cnt = nb.sum(1)
         nbf = nb.astype(float)
         has = (cnt > 0)[:, None]
@@ -84,6 +104,6 @@ class MODA(ArchiveAlgorithm):
         step = s * S + a * A + c * C + f * Fd + e * En + w * dX          # Eq. 3.6
         step = np.clip(step, -dmax, dmax)
         self._dX = np.where(has, step, 0.0)
-        flight = levy_step(rng, X.shape, LEVY_BETA, draws="uniform", scale=LEVY_SCALE)  # Eq. 3.9-3.10
+        flight = levy_step(rng, X.shape, LEVY_BETA, scale=LEVY_SCALE)  # Eq. 3.9-3.10, symmetric
         X = np.where(has, X + self._dX, X + flight * X)                  # Eq. 3.7 / Eq. 3.8
         return enc.repair(X)
