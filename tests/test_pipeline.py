@@ -49,3 +49,29 @@ def test_small_pipeline_end_to_end_is_verified_and_never_worse(capsys):
     for field in ("hover_points", "waypoints", "charging_power_w", "device_power_w"):
         np.testing.assert_array_equal(getattr(again.plan, field), getattr(res.plan, field))
     assert again.plan.objectives == o
+
+
+def test_default_pipeline_coverage_is_certified_with_one_solve(monkeypatch):
+    """The default hover stage seeds the exact maximum-coverage placement: f1 is the proven upper bound, and the
+    bound the summary reports is that seeding's certificate (the integer programs are solved once)."""
+    import wpcn_opt.heuristics.upaop as upaop
+    from wpcn_opt.heuristics.upaop import _nsga2
+
+    calls = []
+    real = upaop.certify_coverage
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(_nsga2, "certify_coverage", counted)
+    monkeypatch.setattr(upaop, "certify_coverage", counted)
+    sc = Scenario.paper(1, seed=0)
+    res = run_pipeline(sc, hover_pop_size=8, hover_generations=2, route_algorithm=None, refine=False, verify=False)
+    assert PipelineConfig().hover_algorithm == "nsga2-kv+seed" and len(calls) == 1
+    cert = res.hover_result.extra["coverage_certificate"]
+    assert cert["exact"] and res.coverage_bound == cert["upper_bound"] == res.plan.objectives.f1
+    assert res.summary()["coverage_of_bound"] == 1.0 and "coverage_bound" not in res.stage_seconds
+    # greedy seeding: no certificate in the hover result, the pipeline solves the programs itself
+    greedy = upaop.solve_hover(sc, "nsga2-kv+seed", pop_size=8, generations=2, seeding="greedy")
+    assert "coverage_certificate" not in greedy.extra and len(calls) == 1

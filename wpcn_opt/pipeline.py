@@ -32,9 +32,11 @@ class PipelineConfig:
     ordering, refine, verify).  The CLI's ``plan`` command takes its defaults from these fields.
 
     The hover stage defaults to ``nsga2-kv+seed``: NSGA-II-KV whose initial population also holds greedy
-    max-coverage placements; it covers about 95% of the integer-program bound on paper scenarios 1 and 4 where
-    the faithful ``nsga2-kv`` covers about 75% (benchmarks/results/upaop.md).  Pass
-    ``hover_algorithm="nsga2-kv"`` to reproduce the paper.
+    max-coverage placements and, first of them, the exact maximum-coverage placement of ``certify_coverage``
+    (``seeding="exact"``); its f1 equals the proven upper bound on all six paper scenarios, where greedy seeding
+    alone reached 96.4-98.4% and the faithful ``nsga2-kv`` about 75% (benchmarks/results/baselines.md).  The
+    certificate it computes is the bound the summary reports (one solve).  Pass ``hover_algorithm="nsga2-kv"``
+    to reproduce the paper.
 
     ``route_algorithm=None`` skips the route stage (straight-line tour, K = 0); ``refine=False`` skips refine.
 
@@ -174,10 +176,14 @@ def run_pipeline(scenario: Scenario, config: PipelineConfig | None = None, *, pr
 
     bound = None
     if config.coverage_bound and config.coverage_mode == "distinct":
-        t = time.perf_counter()
-        with elapsed_progress("coverage bound: integer programs", progress):
-            bound = int(certify_coverage(scenario).upper_bound)
-        seconds["coverage_bound"] = time.perf_counter() - t
+        certificate = hover.extra.get("coverage_certificate")  # the exact seeding solved the programs already
+        if certificate is not None:
+            bound = int(certificate["upper_bound"])
+        else:
+            t = time.perf_counter()
+            with elapsed_progress("coverage bound: integer programs", progress):
+                bound = int(certify_coverage(scenario).upper_bound)
+            seconds["coverage_bound"] = time.perf_counter() - t
 
     route = None
     t = time.perf_counter()

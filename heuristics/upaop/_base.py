@@ -31,6 +31,8 @@ class Run:
         self._bar = bar
         self.generations, self.pop_size = generations, pop_size
         self.n_evals = 0
+        #: facts the run hands to its result's ``extra`` (the exact seeding's ``coverage_certificate``)
+        self.extra: dict = {}
 
     def evaluate(self, X):
         self.n_evals += len(X)
@@ -85,12 +87,12 @@ class HoverAlgorithm(Parameterised):
             if bar is not None:
                 bar.close()
         seconds = time.perf_counter() - t0
-        return self._result(enc, X, F, CV, seed, seconds, history)
+        return self._result(enc, X, F, CV, seed, seconds, history, run.extra)
 
     def _n_ticks(self) -> int:
         return self.generations + 1  # the initial population, then one tick per generation
 
-    def _result(self, enc, X, F, CV, seed, seconds, history) -> HoverResult:
+    def _result(self, enc, X, F, CV, seed, seconds, history, extra=None) -> HoverResult:
         X, F, CV = np.atleast_2d(X), np.atleast_2d(F), np.asarray(CV).ravel()
         feasible = np.flatnonzero(CV <= 0)
         if feasible.size == 0:
@@ -106,7 +108,7 @@ class HoverAlgorithm(Parameterised):
         Fp = np.array([[-p.objectives.f1, p.objectives.f2] for p in plans])
         return HoverResult(plans=plans, F=Fp, history=history.to_dict(), algorithm=self.name, seed=seed,
                            seconds=seconds, coverage_mode=enc.coverage_mode, pop_size=self.pop_size,
-                           generations=self.generations)
+                           generations=self.generations, extra=dict(extra or {}))
 
     def _run(self, run: Run):  # pragma: no cover - abstract
         raise NotImplementedError

@@ -47,8 +47,9 @@ DEFAULT_SEED_FRACTION = 0.1
 #: what the first seed row of ``nsga2-kv+seed`` is: "greedy" (the greedy placement on the unshifted grid) or
 #: "exact" (the optimal placement of ``certify_coverage``); the other seed rows are greedy in both
 SEEDINGS = ("greedy", "exact")
-#: "greedy" keeps the regression (golden) runs of the default pipeline unchanged; "exact" is measured in docs/upaop.md
-DEFAULT_SEEDING = "greedy"
+#: "exact": with it the default pipeline's coverage is the proven optimum on all six paper scenarios, where the
+#: greedy seed reached 96.4-98.4% of the bound (docs/upaop.md, benchmarks/results/baselines.md)
+DEFAULT_SEEDING = "exact"
 
 
 class NSGA2(HoverAlgorithm):
@@ -93,9 +94,11 @@ class NSGA2KV(NSGA2):
 
 class NSGA2KVSeed(NSGA2KV):
     """NSGA-II-KV with a share ``seed_fraction`` of the initial population replaced by greedy maximum-coverage
-    placements (``greedy_population``), beyond the paper; ``seeding="exact"`` makes the first of them the optimal
-    placement of ``certify_coverage`` (charging and device powers at their maxima).  Elitism keeps the
-    best-covering non-dominated solution, so the final front's coverage is never below the best seed's."""
+    placements (``greedy_population``), beyond the paper; ``seeding="exact"`` (the default) makes the first of them
+    the optimal placement of ``certify_coverage`` (charging and device powers at their maxima) and hands the
+    certificate to the result (``HoverResult.extra["coverage_certificate"]``, so the pipeline does not solve the
+    programs twice).  Elitism keeps the best-covering non-dominated solution, so the final front's coverage is
+    never below the best seed's."""
 
     name = "nsga2-kv+seed"
     _params = {
@@ -112,7 +115,9 @@ class NSGA2KVSeed(NSGA2KV):
             X[:n_seed] = greedy_population(run.encoding, n_seed, run.rng, self.grid_step_m)
             if self.seeding == "exact":
                 enc = run.encoding
-                q = certify_coverage(enc.scenario, n_hover_points=enc.m).positions_m
+                cert = certify_coverage(enc.scenario, n_hover_points=enc.m)
+                run.extra["coverage_certificate"] = cert.to_dict()
+                q = cert.positions_m
                 X[0] = enc.repair(enc.encode(q, np.full(enc.m, enc.scenario.power.charging_w[1]),
                                              np.full(enc.n, enc.scenario.power.device_w[1])))[0]
         return X
