@@ -11,6 +11,10 @@ algorithm and scenario (imports); wrap the command in ``flock /tmp/bench.lock`` 
 
 Run: python benchmarks/bench_upaop.py [--scenarios 1 4] [--seeds 10] [--seed-start 0] [--generations 300]
      [--pop 50] [--algorithms ...] [--scenario-seed 0] [--mode distinct] [--out benchmarks/results/upaop]
+     [--refresh]
+
+``--refresh`` reruns only the named ``--algorithms`` on the named scenarios and keeps every other stored run
+(and the stored bounds) of the output file; the table then says which rows were refreshed, under which load.
 """
 
 from __future__ import annotations
@@ -60,6 +64,8 @@ def markdown(summary, bounds, meta) -> str:
              "Hypervolume: normalised, reference point f1 = 0, f2 = M x "
              f"{HV_REF_F2_PER_HOVER_S:g} s (area / (N x M x {HV_REF_F2_PER_HOVER_S:g} s)).  TEMS: least f2 among "
              "plans covering >= 90% of the front's best.  Cells: mean +- std [min, max].\n"]
+    if meta.get("refreshed"):
+        lines.insert(2, f"Refreshed rows: {meta['refreshed']} (the other rows are the first run's).\n")
     for sc, b in bounds.items():
         lines.append(f"- scenario {sc}: coverage upper bound {b['bound']} devices (integer program, grid "
                      f"{b['grid_step_m']} m, {'optimal' if b['optimal'] else b['status']}, {b['seconds']:.1f} s)")
@@ -97,6 +103,8 @@ def main(argv=None) -> int:
     ap.add_argument("--engine", choices=("array", "pymoo"), default="array",
                     help="NSGA-II engine of nsga2, nsga2-kv, nsga2-kv+seed (default array)")
     ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--refresh", action="store_true",
+                    help="keep the stored runs of the other algorithms and scenarios, rerun only these")
     args = ap.parse_args(argv)
     seeds = list(range(args.seed_start, args.seed_start + args.seeds))
     meta = {"budget": f"population {args.pop} x {args.generations} generations", "mode": args.mode,
@@ -105,6 +113,17 @@ def main(argv=None) -> int:
             "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
                        f"load average at start {os.getloadavg()[0]:.2f}"}
     runs, bounds = [], {}
+    if args.refresh:
+        from wpcn_opt.core._jsonio import read_json
+        old = read_json(Path(f"{args.out}.json"))
+        if {k: v for k, v in old["meta"].items() if k in ("budget", "mode", "nsga2_engine", "seeds",
+                                                             "scenario_seed")} != \
+                {k: v for k, v in meta.items() if k in ("budget", "mode", "nsga2_engine", "seeds", "scenario_seed")}:
+            raise SystemExit(f"--refresh: {args.out}.json was run with other settings ({old['meta']})")
+        runs = [r for r in old["runs"] if not (r["scenario"] in args.scenarios and r["algorithm"] in args.algorithms)]
+        bounds = dict(old["bounds"])
+        meta = {**old["meta"], "refreshed": f"{', '.join(args.algorithms)} rerun with wpcn-opt {__version__}, load "
+                                            f"average at start {os.getloadavg()[0]:.2f}"}
     args.out.parent.mkdir(parents=True, exist_ok=True)
 
     def flush():
@@ -115,7 +134,7 @@ def main(argv=None) -> int:
 
     for k in args.scenarios:
         sc = Scenario.paper(k, seed=args.scenario_seed)
-        if args.mode == "distinct":
+        if args.mode == "distinct" and str(k) not in bounds:
             b = coverage_upper_bound(sc, grid_step_m=args.bound_step)
             bounds[str(k)] = {key: v for key, v in b.to_dict().items() if key != "positions_m"}
             print(f"scenario {k}: bound {b.bound} ({b.seconds:.1f} s)", flush=True)
