@@ -197,9 +197,12 @@ def _relative(rows: list[Row], stage: str) -> dict:
 
 
 def _closer(ratios: dict) -> str:
-    """The variant whose ratio is nearest 1 on a log scale ("-" when a ratio is missing or not positive)."""
+    """The variant whose ratio is nearest 1 on a log scale ("-" when a ratio is missing or not positive, "same"
+    when the variants agree)."""
     if any(math.isnan(x) or x <= 0 for x in ratios.values()):
         return "-"
+    if len(set(ratios.values())) == 1:
+        return "same"
     return min(ratios, key=lambda m: abs(math.log(ratios[m])))
 
 
@@ -318,16 +321,17 @@ def relative_fit(rows: list[Row], stage: str = "route") -> dict:
     return out
 
 
-def mode_votes(rows: list[Row]) -> dict:
-    """coverage mode -> how many published f1 numbers (means, max, min) it is the closer one for."""
+def mode_votes(rows: list[Row], algorithm: str | None = None) -> dict:
+    """coverage mode -> how many published f1 numbers (means, max, min; of ``algorithm``, or all) it is the
+    closer one for."""
     votes = {m: 0 for m in COVERAGE_MODES}
     by = {}
     for r in rows:
-        if r.metric == "f1" and r.statistic != "std":
-            by.setdefault((r.scenario, r.algorithm, r.statistic), {})[r.variant] = r.ratio
+        if r.metric == "f1" and r.statistic != "std" and algorithm in (None, r.algorithm):
+            by.setdefault((r.table, r.scenario, r.algorithm, r.statistic), {})[r.variant] = r.ratio
     for v in by.values():
         c = _closer(v)
-        if c != "-":
+        if c in votes:
             votes[c] += 1
     return votes
 
@@ -356,12 +360,17 @@ def render_markdown(s: Samples, tables: dict, *, prose: str = "") -> str:
     out += ["## Summary", "",
             f"- Coverage mode: of the published f1 numbers (means, maxima, minima of tables 'Select', CWMS and "
             f"TEMS), {votes['paper']} are closer to ours counted as the paper counts (a device covered by two "
-            f"hover points counts twice) and {votes['distinct']} to ours counted distinctly; the hover trials "
-            f"optimised the {s.coverage_mode} count.",
+            f"hover points counts twice) and {votes['distinct']} to ours counted distinctly (the others: both "
+            f"counts agree, e.g. K-means, or no value); the hover trials optimised the {s.coverage_mode} count.",
             "- Route initialisation: mean distance between our and the published f3 relative to PSO-NGDP "
             "(table 'PerformancePSONGDP', baselines only): "
             + ", ".join(f"{v} init {_ratio(d)}" for v, d in fit.items()) + " (smaller is closer).", "",
-            "## Hover stage (UPAOP)", ""]
+            "Published f1 numbers (means, maxima, minima) closer to each count, per algorithm:", ""]
+    algs = list(dict.fromkeys(r.algorithm for r in hover_f1))
+    out += _md_table(["algorithm", "closer in paper mode", "closer distinct"],
+                     [[a, str(mode_votes(hover_f1, a)["paper"]), str(mode_votes(hover_f1, a)["distinct"])]
+                      for a in algs])
+    out += ["## Hover stage (UPAOP)", ""]
     for name in HOVER_TABLES:
         out += _hover_section(name, tables[name], full, s.coverage_mode)
     out += ["## Route stage (UTTOP)", "",
