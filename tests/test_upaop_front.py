@@ -221,3 +221,10 @@ def test_moda_neighbourhood_readings():
     Y = np.vstack([X[0], X[0] + 0.01])
     for nb in ("per-dimension", "euclidean"):
         assert MODA(pop_size=20, generations=10, neighbourhood=nb)._neighbours(Y, r)[0, 1]
+
+
+def test_moda_euclidean_reading_is_seeded():
+    from wpcn_opt.heuristics.upaop import solve_hover
+    sc = small_scenario()
+    a, b = (solve_hover(sc, "moda", pop_size=8, generations=4, seed=3, neighbourhood="euclidean") for _ in range(2))
+    np.testing.assert_array_equal(a.F, b.F)
