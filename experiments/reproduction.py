@@ -2,15 +2,16 @@
 the published numbers (``experiments/published/*.csv``), with the ratio ours / published.
 
     python -m experiments.reproduction STORE [-o docs/reproduction.md] [--csv docs/reproduction.csv]
-        [--experiment paper] [--normal-experiment paper-init-normal]
+        [--experiment paper] [--normal-experiment paper-init-normal] [--normal-store STORE2]
 
 STORE holds ``--experiment`` (experiments/paper.toml: route algorithms with their own initialisation, uniform
 random for the textbook baselines) and, optionally, ``--normal-experiment`` (experiments/paper-init-normal.toml:
-every route algorithm started as PSO-NGDP is, Eq. 17).  Hover tables are given in both coverage modes: the
-experiment's own (its stored numbers) and the other one, recomputed from the stored plans through the core
-evaluator.  Our statistics are those of ``wpcn_opt.experiments`` (``describe``: sample std); a published number
-that names no statistic (tables 'Select', 'PerformancePSONGDP' and the CPU times) is compared with our mean over
-the seeds.  The CSV holds every compared number at full precision.
+every route algorithm started as PSO-NGDP is, Eq. 17; ``--normal-store`` reads it from another store).  Hover
+tables are given in both coverage modes: the experiment's own (its stored numbers) and the other one,
+recomputed from the stored plans through the core evaluator.  Our statistics are those of
+``wpcn_opt.experiments`` (``describe``: sample std); a published number that names no statistic (tables
+'Select', 'PerformancePSONGDP' and the CPU times) is compared with our mean over the seeds.  The CSV holds every
+compared number at full precision.
 """
 
 from __future__ import annotations
@@ -75,6 +76,8 @@ class Samples:
     counts: dict          #: experiment name -> kind -> {"total", "ok", "failed", "pending"}
     trials: dict          #: experiment name -> planned trials per cell (the seeds)
     coverage_mode: str    #: the mode the hover trials optimised and stored
+    stores: dict          #: experiment name -> file name of the store it was read from
+    scope: dict           #: experiment name -> (scenario variants, seeds) of its definition
 
     def get(self, quantity, scenario, algorithm, variant="") -> list:
         return self.values.get((quantity, scenario, algorithm, variant), [])
@@ -84,16 +87,19 @@ def _definition(store: ResultStore, name: str) -> dict | None:
     return next((e["definition"] for e in store.experiments() if e["name"] == name), None)
 
 
-def collect(store_path, experiment: str = "paper", normal_experiment: str | None = "paper-init-normal") -> Samples:
+def collect(store_path, experiment: str = "paper", normal_experiment: str | None = "paper-init-normal", *,
+            normal_store_path=None) -> Samples:
     """Read the finished trials of ``experiment`` (hover, and route with the algorithms' own initialisation) and
-    of ``normal_experiment`` (route with init = normal; skipped when the store lacks it)."""
+    of ``normal_experiment`` (route with init = normal; skipped when its store lacks it) from ``store_path``, or
+    the latter from ``normal_store_path`` where given."""
     values: dict = {}
-    with ResultStore(store_path, readonly=True) as store:
+    with ResultStore(store_path, readonly=True) as store, \
+            ResultStore(normal_store_path or store_path, readonly=True) as nstore:
         d = _definition(store, experiment)
         if d is None:
             raise ValidationError(f"No experiment {format_value(experiment)} in '{store.path}'; stored: "
                                   f"{', '.join(e['name'] for e in store.experiments()) or 'none'}.")
-        nd = _definition(store, normal_experiment) if normal_experiment else None
+        nd = _definition(nstore, normal_experiment) if normal_experiment else None
         if nd is not None and nd.get("route", {}).get("init") != "normal":
             raise ValidationError(f"Experiment {format_value(normal_experiment)} does not start its route "
                                   "algorithms with init = 'normal'.")
@@ -123,17 +129,25 @@ def collect(store_path, experiment: str = "paper", normal_experiment: str | None
                     tour_length(q, order_tour(q, "tsp", time_limit_s=TOUR_TIME_LIMIT_S)))
         names = {"hover": experiment, "own": experiment if "route" in d else None,
                  "normal": normal_experiment if nd is not None and "route" in nd else None}
+        source = {"own": store, "normal": nstore}
         for variant in INITS:
             if names[variant] is None:
                 continue
-            for r in sorted(store.rows(names[variant], kind="route", status="ok"), key=lambda r: r["seed"]):
+            for r in sorted(source[variant].rows(names[variant], kind="route", status="ok"),
+                            key=lambda r: r["seed"]):
                 values.setdefault(("f3", r["scenario"], r["algorithm"], variant), []).append(float(r["f3"]))
                 values.setdefault(("route seconds", r["scenario"], r["algorithm"], variant), []).append(
                     float(r["seconds"]))
-        exps = {n for n in names.values() if n}
-        counts = {n: store.counts(n) for n in sorted(exps)}
-        trials = {n: len((_definition(store, n) or {}).get("seeds", [])) for n in sorted(exps)}
-    return Samples(values=values, experiments=names, counts=counts, trials=trials, coverage_mode=mode)
+        where = {experiment: store}
+        if names["normal"]:
+            where[names["normal"]] = nstore
+        counts = {n: st.counts(n) for n, st in where.items()}
+        trials = {n: len(_definition(st, n).get("seeds", [])) for n, st in where.items()}
+        scope = {n: ([v["name"] for v in _definition(st, n)["scenarios"]["names"]], _definition(st, n)["seeds"])
+                 for n, st in where.items()}
+        stores = {n: Path(st.path).name for n, st in where.items()}
+    return Samples(values=values, experiments=names, counts=counts, trials=trials, coverage_mode=mode,
+                   stores=stores, scope=scope)
 
 
 # ---------------------------------------------------------------------------------------------- comparison
@@ -314,9 +328,13 @@ def relative_fit(rows: list[Row], stage: str = "route") -> dict:
     """variant -> mean |ours / proposed - published / proposed| over the non-proposed algorithms (NaN if none):
     which initialisation reproduces the paper's relative numbers."""
     rel = _relative(rows, stage)
+    variants = sorted({k[2] for k in rel})
+    # only the cells every variant has, so the variants are compared on the same scenarios
+    cells = {(sc, alg) for sc, alg, _ in rel if alg != PROPOSED[stage]
+             and all((sc, alg, v) in rel for v in variants)}
     out = {}
-    for variant in sorted({k[2] for k in rel}):
-        d = [abs(o - p) for (_, alg, v), (p, o) in rel.items() if v == variant and alg != PROPOSED[stage]]
+    for variant in variants:
+        d = [abs(rel[(sc, alg, variant)][1] - rel[(sc, alg, variant)][0]) for sc, alg in cells]
         out[variant] = sum(d) / len(d) if d else math.nan
     return out
 
@@ -350,10 +368,16 @@ def render_markdown(s: Samples, tables: dict, *, prose: str = "") -> str:
         for kind, c in s.counts[name].items():
             if name != s.experiments["hover"] and kind == "hover":
                 continue  # the normal-init experiment's hover trials are the reference run's
-            trial_rows.append([name, kind, str(c["total"]), str(c["ok"]), str(c["failed"]), str(c["pending"])])
+            trial_rows.append([name, s.stores[name], kind, str(c["total"]), str(c["ok"]), str(c["failed"]),
+                               str(c["pending"])])
     if s.experiments["normal"] is None:
-        trial_rows.append(["(no init = normal experiment)", "route", "-", "-", "-", "-"])
-    out += _md_table(["experiment", "kind", "total", "ok", "failed", "pending"], trial_rows)
+        trial_rows.append(["(no init = normal experiment)", "-", "route", "-", "-", "-", "-"])
+    out += _md_table(["experiment", "store", "kind", "total", "ok", "failed", "pending"], trial_rows)
+    ref, nrm = s.experiments["hover"], s.experiments["normal"]
+    if nrm and nrm != ref and s.scope[nrm] != s.scope[ref]:
+        variants, seeds = s.scope[nrm]
+        out += [f"The init = normal experiment covers only {', '.join(variants)}, seeds "
+                f"{min(seeds)}-{max(seeds)}: a smaller run than the reference one.", ""]
     hover_f1 = [r for n in ("hover_select", "hover_cwms", "hover_tems") for r in tables[n]]
     votes = mode_votes(hover_f1)
     fit = relative_fit(tables["route_f3"])
@@ -363,7 +387,7 @@ def render_markdown(s: Samples, tables: dict, *, prose: str = "") -> str:
             f"hover points counts twice) and {votes['distinct']} to ours counted distinctly (the others: both "
             f"counts agree, e.g. K-means, or no value); the hover trials optimised the {s.coverage_mode} count.",
             "- Route initialisation: mean distance between our and the published f3 relative to PSO-NGDP "
-            "(table 'PerformancePSONGDP', baselines only): "
+            "(table 'PerformancePSONGDP', baselines only, the scenarios both initialisations hold): "
             + ", ".join(f"{v} init {_ratio(d)}" for v, d in fit.items()) + " (smaller is closer).", "",
             "Published f1 numbers (means, maxima, minima) closer to each count, per algorithm:", ""]
     algs = list(dict.fromkeys(r.algorithm for r in hover_f1))
@@ -409,9 +433,11 @@ def main(argv=None) -> int:
     p.add_argument("--experiment", default="paper", help="hover and own-init route experiment (default paper)")
     p.add_argument("--normal-experiment", default="paper-init-normal",
                    help="route experiment with init = normal (default paper-init-normal; absent: rows left empty)")
+    p.add_argument("--normal-store", default=None, help="read the init = normal experiment from this store "
+                                                         "(default: STORE)")
     a = p.parse_args(argv)
     try:
-        s = collect(a.store, a.experiment, a.normal_experiment)
+        s = collect(a.store, a.experiment, a.normal_experiment, normal_store_path=a.normal_store)
     except ValidationError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -29,18 +29,23 @@ def _toml(path: Path) -> dict:
 @pytest.fixture(scope="module")
 def page(tmp_path_factory):
     d = tmp_path_factory.mktemp("repro")
-    store = d / "ci.sqlite"
+    store, nstore = d / "ci.sqlite", d / "ci-normal.sqlite"
     ci = _toml(CI)
     normal = {**ci, "name": "ci-init-normal", "route": {**ci["route"], "init": "normal"}}
     normal.pop("refine")
-    for definition in (ci, normal):
-        run_experiment(parse_experiment(definition), store, workers=0)
+    run_experiment(parse_experiment(ci), store, workers=0)
+    # the all-normal run in a second store that starts as a copy of the first (its hover trials reused)
+    src, dst = sqlite3.connect(store), sqlite3.connect(nstore)
+    src.backup(dst)
+    src.close()
+    dst.close()
+    run_experiment(parse_experiment(normal), nstore, workers=0)
     md, out_csv = d / "reproduction.md", d / "reproduction.csv"
     assert rp.main([str(store), "-o", str(md), "--csv", str(out_csv), "--experiment", "ci",
-                    "--normal-experiment", "ci-init-normal"]) == 0
+                    "--normal-experiment", "ci-init-normal", "--normal-store", str(nstore)]) == 0
     with open(out_csv) as f:
         rows = list(csv.DictReader(f))
-    return {"store": store, "md": md.read_text(), "rows": rows, "seeds": ci["trials"]["count"]}
+    return {"store": store, "nstore": nstore, "md": md.read_text(), "rows": rows, "seeds": ci["trials"]["count"]}
 
 
 def _trials(store: Path, experiment: str, kind: str) -> list[dict]:
@@ -73,7 +78,7 @@ def _published(table: str) -> dict:
 def test_page_numbers_are_the_stores(page):
     hover = _trials(page["store"], "ci", "hover")
     own = _trials(page["store"], "ci", "route")
-    normal = _trials(page["store"], "ci-init-normal", "route")
+    normal = _trials(page["nstore"], "ci-init-normal", "route")
     assert hover and own and normal
     expected = {}
     for table, strategy in (("hover_select", "cwms"), ("hover_cwms", "cwms"), ("hover_tems", "tems")):
@@ -125,13 +130,14 @@ def test_markdown_shows_the_csv_numbers(page):
         assert cells[col] == rp._num(float(r["ours"]))
         assert cells[col + 1] == (f"{float(r['ratio']):.2f}" if r["ratio"] else "-")
         assert cells[4] == str(page["seeds"])   # every planned trial finished: not marked partial ("*")
-    assert "## Summary" in md and "| ci | hover |" in md and "| ci-init-normal | route |" in md
+    assert "## Summary" in md and "| ci | ci.sqlite | hover |" in md
+    assert "| ci-init-normal | ci-normal.sqlite | route |" in md
 
 
 def test_proposed_route_algorithm_starts_normal_by_itself(page):
     """PSO-NGDP's own start is Eq. 17's normal one: its trials of both experiments agree bit for bit."""
     own = {r["seed"]: r["f3"] for r in _trials(page["store"], "ci", "route") if r["algorithm"] == "pso-ngdp"}
-    normal = {r["seed"]: r["f3"] for r in _trials(page["store"], "ci-init-normal", "route")
+    normal = {r["seed"]: r["f3"] for r in _trials(page["nstore"], "ci-init-normal", "route")
               if r["algorithm"] == "pso-ngdp"}
     assert own and own == normal
 
@@ -155,3 +161,21 @@ def test_published_tables_are_complete():
 def test_unknown_experiment_is_a_clear_error(page, capsys):
     assert rp.main([str(page["store"]), "--experiment", "nope"]) == 2
     assert "No experiment 'nope'" in capsys.readouterr().err
+
+
+def test_relative_fit_and_mode_votes_by_hand():
+    R = rp.Row
+    rows = [R("route_f3", "paper-1", "pso-ngdp", "f3", "reported", "own", 3, 100.0, 50.0),
+            R("route_f3", "paper-1", "cs", "f3", "reported", "own", 3, 300.0, 60.0),      # 3.0 vs 1.2
+            R("route_f3", "paper-1", "pso-ngdp", "f3", "reported", "normal", 3, 100.0, 50.0),
+            R("route_f3", "paper-1", "cs", "f3", "reported", "normal", 3, 130.0, 60.0),   # 1.3 vs 1.2
+            R("route_f3", "paper-2", "pso-ngdp", "f3", "reported", "own", 3, 100.0, 50.0),
+            R("route_f3", "paper-2", "cs", "f3", "reported", "own", 3, 900.0, 60.0)]      # no normal: left out
+    fit = rp.relative_fit(rows)
+    assert fit["own"] == pytest.approx(1.8) and fit["normal"] == pytest.approx(0.1)
+    hover = [R("hover_cwms", "paper-1", "nsga2", "f1", "mean", "paper", 3, 110.0, 100.0),
+             R("hover_cwms", "paper-1", "nsga2", "f1", "mean", "distinct", 3, 80.0, 100.0),
+             R("hover_cwms", "paper-1", "kmeans", "f1", "mean", "paper", 3, 90.0, 100.0),   # both counts agree
+             R("hover_cwms", "paper-1", "kmeans", "f1", "mean", "distinct", 3, 90.0, 100.0)]
+    assert rp.mode_votes(hover) == {"paper": 1, "distinct": 0}
+    assert rp.mode_votes(hover, "kmeans") == {"paper": 0, "distinct": 0}
