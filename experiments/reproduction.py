@@ -423,6 +423,17 @@ def render_csv(tables: dict) -> str:
 
 #: the hand-written part of the page (reasons of the gaps, with their evidence), appended after the tables
 PROSE = Path(__file__).with_name("reproduction_notes.md")
+#: the MODA sensitivity run's summary (experiments/moda_neighbourhood.py), appended as evidence when present
+MODA_EVIDENCE = Path(__file__).parent / "results" / "moda-neighbourhood.md"
+
+
+def _evidence_text() -> str:
+    """The hand-written reasons, then the MODA sensitivity table (its title demoted under the reasons)."""
+    parts = [PROSE.read_text(encoding="utf-8")] if PROSE.exists() else []
+    if MODA_EVIDENCE.exists():
+        text = MODA_EVIDENCE.read_text(encoding="utf-8").strip()
+        parts.append("### Evidence: " + text.removeprefix("# ").replace("\n## ", "\n#### "))
+    return "\n\n".join(p.strip() for p in parts)
 
 
 def main(argv=None) -> int:
@@ -442,7 +453,7 @@ def main(argv=None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     tables = compare(s)
-    page = render_markdown(s, tables, prose=PROSE.read_text(encoding="utf-8") if PROSE.exists() else "")
+    page = render_markdown(s, tables, prose=_evidence_text())
     if a.output == "-":
         sys.stdout.write(page)
     else:
