@@ -331,7 +331,7 @@ def relative_fit(rows: list[Row], stage: str = "route") -> dict:
     variants = sorted({k[2] for k in rel})
     # only the cells every variant has, so the variants are compared on the same scenarios
     cells = {(sc, alg) for sc, alg, _ in rel if alg != PROPOSED[stage]
-             and all((sc, alg, v) in rel for v in variants)}
+             and all((sc, alg, v) in rel and not math.isnan(rel[(sc, alg, v)][1]) for v in variants)}
     out = {}
     for variant in variants:
         d = [abs(rel[(sc, alg, variant)][1] - rel[(sc, alg, variant)][0]) for sc, alg in cells]

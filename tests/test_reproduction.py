@@ -170,7 +170,9 @@ def test_relative_fit_and_mode_votes_by_hand():
             R("route_f3", "paper-1", "pso-ngdp", "f3", "reported", "normal", 3, 100.0, 50.0),
             R("route_f3", "paper-1", "cs", "f3", "reported", "normal", 3, 130.0, 60.0),   # 1.3 vs 1.2
             R("route_f3", "paper-2", "pso-ngdp", "f3", "reported", "own", 3, 100.0, 50.0),
-            R("route_f3", "paper-2", "cs", "f3", "reported", "own", 3, 900.0, 60.0)]      # no normal: left out
+            R("route_f3", "paper-2", "cs", "f3", "reported", "own", 3, 900.0, 60.0),      # no normal: left out
+            R("route_f3", "paper-1", "de", "f3", "reported", "own", 3, 200.0, 60.0),
+            R("route_f3", "paper-1", "de", "f3", "reported", "normal", 0, math.nan, 60.0)]  # not run: left out
     fit = rp.relative_fit(rows)
     assert fit["own"] == pytest.approx(1.8) and fit["normal"] == pytest.approx(0.1)
     hover = [R("hover_cwms", "paper-1", "nsga2", "f1", "mean", "paper", 3, 110.0, 100.0),
