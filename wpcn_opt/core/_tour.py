@@ -13,7 +13,10 @@ by HiGHS through ``scipy.optimize.milp``.  Should HiGHS fail or hit its time lim
 local searches from nearest-neighbour starts is returned instead (a local optimum, flagged by ``exact=False``
 in :func:`tsp_tour`).  Beyond ``TSP_EXACT_MAX`` hover points (city-size scenarios, docs/scale.md) the tour comes
 from LKH-3 (Helsgaun's Lin-Kernighan heuristic, through the ``elkai`` package of the ``scale`` extra) on the
-distance matrix in whole millimetres: not proven optimal, deterministic (LKH's fixed seed), seconds for M = 500.
+coordinates in whole millimetres (``EUC_3D``, so no M x M matrix is built or passed), with a sparse POPMUSIC
+candidate set of ``LKH_MAX_CANDIDATES`` neighbours, a short subgradient ascent (``LKH_INITIAL_PERIOD``) and
+``LKH_TRIALS_PER_SQRT_M`` sqrt(M) trials (``lkh_parameters``): not proven optimal, deterministic (LKH's fixed
+seed, a trial count rather than a time limit), so its work grows as about M^1.5 rather than LKH's default M^2+.
 """
 
 from __future__ import annotations
@@ -25,7 +28,8 @@ from ._optional import OptionalModule
 from ._validation import check_array, check_choice, check_real
 
 __all__ = ["order_tour", "order_mission", "tsp_tour", "tour_length", "straight_length_m", "ORDER_METHODS",
-           "HELD_KARP_MAX", "TSP_EXACT_MAX", "LKH_RUNS"]
+           "HELD_KARP_MAX", "TSP_EXACT_MAX", "LKH_RUNS",
+           "LKH_MAX_CANDIDATES", "LKH_INITIAL_PERIOD", "LKH_TRIALS_PER_SQRT_M", "lkh_parameters"]
 
 ORDER_METHODS = ("as-is", "tsp")
 #: largest M solved by Held-Karp (2^(M-1) (M-1) states); larger M goes to the integer program
@@ -35,8 +39,35 @@ TSP_EXACT_MAX = 60
 #: LKH-3 runs (restarts) per tour: on 500 random points in 5 km one run gave the tour length of three (4 s; ten
 #: runs took 26 s)
 LKH_RUNS = 1
+#: candidate edges per node (LKH-3's default is 5 from the alpha-nearness of a full ascent); POPMUSIC builds them
+#: from the coordinates without the O(M^2) ascent over every pair
+LKH_MAX_CANDIDATES = 5
+#: subgradient ascent period (LKH-3's default is M / 2); on 500 random points in 5 km a period of 100 and
+#: 10 sqrt(M) trials gave the tour of the default settings (83.708 km) in 0.5 s against 2.1 s
+LKH_INITIAL_PERIOD = 100
+#: LKH-3 trials per run as a multiple of sqrt(M) (LKH-3's default is M trials): 1000 points, 10 sqrt(M) trials:
+#: 115.888 km in 3.3 s against 115.879 km in 11.6 s with the defaults
+LKH_TRIALS_PER_SQRT_M = 10
 
 elkai = OptionalModule("elkai", extra="scale", purpose=f"Ordering more than {TSP_EXACT_MAX} hover points")
+
+
+def lkh_parameters(m: int) -> str:
+    """LKH-3's parameter text for ordering ``m`` points (module docstring)."""
+    trials = int(np.ceil(LKH_TRIALS_PER_SQRT_M * np.sqrt(m)))
+    return (f"PROBLEM_FILE = :stdin:\nRUNS = {LKH_RUNS}\nCANDIDATE_SET_TYPE = POPMUSIC\n"
+            f"MAX_CANDIDATES = {LKH_MAX_CANDIDATES}\nINITIAL_PERIOD = {LKH_INITIAL_PERIOD}\nMAX_TRIALS = {trials}\n")
+
+
+def _lkh_tour(p: np.ndarray) -> np.ndarray:
+    """LKH-3's closed tour through ``p`` (M, 2 or 3), as an index permutation."""
+    mm = np.rint(p * 1000.0).astype(np.int64)
+    kind = "EUC_3D" if p.shape[1] == 3 else "EUC_2D"
+    problem = (f"TYPE : TSP\nDIMENSION : {len(p)}\nEDGE_WEIGHT_TYPE : {kind}\nNODE_COORD_SECTION\n"
+               + "".join(f"{i + 1} " + " ".join(map(str, row)) + "\n" for i, row in enumerate(mm.tolist())))
+    # the package's own binding (``elkai.DistanceMatrix`` passes a full matrix and LKH-3's default parameters)
+    tour = elkai.require()._elkai.solve_problem(lkh_parameters(len(p)), problem)
+    return np.asarray(tour, dtype=np.intp) - 1
 
 
 def tour_length(points, order=None) -> float:
@@ -220,12 +251,11 @@ def tsp_tour(points, *, time_limit_s: float | None = 30.0) -> tuple[np.ndarray, 
     m = p.shape[0]
     if m <= 3:
         return np.arange(m), True
+    if m > TSP_EXACT_MAX:
+        return _canonical(_lkh_tour(p)), False
     d = np.sqrt(((p[:, None, :] - p[None, :, :]) ** 2).sum(-1))
     if m <= HELD_KARP_MAX:
         return _canonical(_held_karp(d)), True
-    if m > TSP_EXACT_MAX:
-        tour = elkai.DistanceMatrix(np.rint(d * 1000.0).astype(np.int64).tolist()).solve_tsp(runs=LKH_RUNS)
-        return _canonical(np.asarray(tour[:-1])), False
     order = _milp(d, time_limit_s)
     if order is not None:
         return _canonical(order), True
