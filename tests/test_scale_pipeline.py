@@ -32,6 +32,40 @@ def test_dual_bound_bounds_the_certified_optimum_and_the_greedy():
     assert coverage_dual_bound(sc, iterations=0).bound >= dual.bound
 
 
+def test_component_programs_reach_the_certified_optimum_where_the_grid_does_not():
+    sc = Scenario.large(400, 8, area_m=500.0, n_clusters=8, seed=3)
+    b = coverage_dual_bound(sc)
+    cert = certify_coverage(sc, time_limit_s=20.0)
+    assert cert.optimal and cert.exact and cert.best_feasible == 259
+    # never below the optimum, and here exactly it; the grid's point alone says 283
+    assert b.bound == 259 and b.grid_bound == 283 and b.lp_devices == sc.n_devices
+    assert _f1(sc, greedy_disc_cover(sc)) <= b.bound
+    assert coverage_dual_bound(sc, components=False).bound == b.grid_bound
+    again = coverage_dual_bound(sc)
+    assert (again.bound, again.lam, again.lp_devices) == (b.bound, b.lam, b.lp_devices)    # deterministic
+
+
+def test_component_bound_is_never_below_the_brute_force_optimum():
+    """Maximum coverage by M discs of radius rho centred anywhere, by brute force over every M-subset of the
+    pair candidates (which contain an optimum), against the bound, on small random fields."""
+    from itertools import combinations
+
+    from wpcn_opt.heuristics.upaop import disc_candidates
+
+    for seed in range(6):
+        rng = np.random.default_rng(seed)
+        dev = np.concatenate([c + rng.normal(0, 12, (7, 2)) for c in rng.uniform(60, 240, (3, 2))])
+        sc = Scenario(name="tiny", devices_m=np.clip(dev, 1, 299), n_hover_points=2, area_x_m=(0, 300),
+                      area_y_m=(0, 300))
+        b = coverage_dual_bound(sc)
+        rho, pts = b.radius_m, sc.devices_m[:, :2]
+        cand = disc_candidates(pts, rho)
+        sets = [frozenset(np.flatnonzero(((pts - c) ** 2).sum(1) <= (rho + 1e-6) ** 2)) for c in cand]
+        best = max(len(a | c) for a, c in combinations(sets, 2))
+        assert best <= b.bound <= b.grid_bound
+        assert b.lp_devices == sc.n_devices
+
+
 def test_dual_bound_is_exact_on_isolated_clusters_that_fit_one_disc():
     rng = np.random.default_rng(0)
     sizes = np.array([40, 35, 30, 20, 10, 5])

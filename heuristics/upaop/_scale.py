@@ -39,12 +39,13 @@ from wpcn_opt.core import Scenario, achievable_rate_bps, channel_gain
 from wpcn_opt.core._physics import ground_coverage_radius_m, squared_distance_m2
 from wpcn_opt.core._validation import check_int, check_real
 
-from ._cover import disc_candidates
+from ._cover import EXACT_BOUND_RADIUS_SLACK_M, _incidence, _undominated, disc_candidates
 
 __all__ = ["DensityGrid", "DualBound", "coverage_dual_bound", "greedy_disc_cover", "SCALE_GRID_STEP_M",
            "SCALE_MAX_GRID_CELLS", "DUAL_ITERATIONS",
            "GREEDY_SWAP_ROUNDS", "DUAL_STENCIL_ENTRIES",
-           "DUAL_GRID_STEP_RANGE_M", "dual_grid_step_m"]
+           "DUAL_GRID_STEP_RANGE_M", "dual_grid_step_m", "LP_MAX_CANDIDATES", "LP_LAMBDA_RANGE",
+           "LP_LAMBDA_EVALUATIONS"]
 
 #: cell width of the density grid, m: a tenth of the paper's coverage radius (20 m); the bound's disc grows by
 #: sqrt(2) step (about 2.8 m on 19.4 m)
@@ -60,6 +61,16 @@ DUAL_GRID_STEP_RANGE_M = (1.0, SCALE_GRID_STEP_M)
 #: proportional-fitting rounds of the dual point; on a clustered field of 1000 devices (2 m cells) the bound
 #: is 918 after none, 830 after 5, 813 after 20 and 811 after 50 (docs/scale.md)
 DUAL_ITERATIONS = 20
+#: most disc candidates (two per pair of devices closer than 2 rho, plus the devices) of one connected component
+#: of the device graph for its exact linear program; a larger component keeps the grid's dual point.  At N =
+#: 100,000 on 5 km one component holds 91% of the devices and 14 million candidates, far beyond this
+LP_MAX_CANDIDATES = 400_000
+#: range of the components' Lagrangian multiplier, as factors of the grid bound's ``lam`` (the exact programs'
+#: discs are smaller, so their best multiplier is lower; any multiplier gives a valid bound)
+LP_LAMBDA_RANGE = (0.4, 1.2)
+#: multipliers evaluated by the golden-section search (each solves every component's program once); on the
+#: benchmark's field of 1000 devices 8 give 663, a grid of 12 gave 663 too
+LP_LAMBDA_EVALUATIONS = 8
 #: rounds of swaps after the greedy placement (each tries every hover point once); on the benchmark's field of
 #: 1000 devices f1 is 617 after none, 632 after one, 634 after two, 638 after four (docs/scale.md)
 GREEDY_SWAP_ROUNDS = 2
@@ -132,10 +143,13 @@ class DualBound:
     grid_step_m: float
     radius_m: float       #: rho, the relaxation's disc radius
     seconds: float
+    grid_bound: int | None = None   #: the grid's bound alone (None: the components' programs were not run)
+    lp_devices: int = 0             #: devices of the components bounded by their exact linear program
 
     def to_dict(self) -> dict:
         return {"method": "lp-dual", "bound": self.bound, "lam": self.lam, "grid_step_m": self.grid_step_m,
-                "radius_m": self.radius_m, "seconds": self.seconds}
+                "radius_m": self.radius_m, "seconds": self.seconds, "grid_bound": self.grid_bound,
+                "lp_devices": self.lp_devices}
 
 
 def _gather_max(field: np.ndarray, cx: np.ndarray, cy: np.ndarray, off: np.ndarray) -> np.ndarray:
@@ -181,9 +195,12 @@ def dual_grid_step_m(scenario: Scenario) -> float:
 
 
 def coverage_dual_bound(scenario: Scenario, *, n_hover_points: int | None = None,
-                        grid_step_m: float | None = None, iterations: int = DUAL_ITERATIONS) -> DualBound:
+                        grid_step_m: float | None = None, iterations: int = DUAL_ITERATIONS,
+                        components: bool = True, lp_max_candidates: int = LP_MAX_CANDIDATES) -> DualBound:
     """The LP-dual upper bound of distinct coverage (module docstring), in O(iterations x N x (rho / step)^2).
-    ``grid_step_m``: the cell width (default ``dual_grid_step_m``: finer cells, a tighter bound, more work)."""
+    ``grid_step_m``: the cell width (default ``dual_grid_step_m``: finer cells, a tighter bound, more work).
+    ``components``: also bound each connected component of at most ``lp_max_candidates`` disc candidates by its
+    exact linear program and combine them with the grid's dual point on the rest (``_component_bound``)."""
     t0 = time.perf_counter()
     sc = scenario
     m = sc.n_hover_points if n_hover_points is None else check_int(
@@ -223,17 +240,116 @@ def coverage_dual_bound(scenario: Scenario, *, n_hover_points: int | None = None
     closed = m * lams + (n - above) - lams * inv_suffix[above]
     k = int(np.argmin(closed))
     best, lam = min(float(closed[k]), float(n)), float(lams[k])
+    # the dual point reaching the best value so far and its largest disc sum (for ``_component_bound``)
+    w_best, t_best = np.zeros(n), 0.0
     if lam > 0:
         # proportional fitting at the same lam: w_i <- min(1, w_i lam / largest disc sum holding i) keeps every
         # disc sum <= lam and raises the packing, so the bound only falls
         w = np.minimum(1.0, lam / d)
-        for _ in range(iterations):
+        w_best, t_best = w, lam
+        for _ in range(iterations + 1):
             bound, sums = value(w)
-            best = min(best, bound)
+            if bound <= best:
+                best, w_best, t_best = bound, w, float(sums.max()) * (1 + 1e-9) + 1e-9
             w = np.minimum(1.0, w * lam / np.maximum(largest_holding(sums), 1e-12))
-        best = min(best, value(w)[0])
-    bound = min(int(np.floor(best + 1e-6)), n)
-    return DualBound(bound=bound, lam=lam, grid_step_m=s, radius_m=rho, seconds=time.perf_counter() - t0)
+    grid_bound = min(int(np.floor(best + 1e-6)), n)
+    bound, lp_devices = grid_bound, 0
+    if components:
+        del cells, starts
+        value_c, lp_devices, lam_c = _component_bound(sc, m, rho, w_best, t_best, lam, lp_max_candidates)
+        if value_c < best:
+            best, lam = value_c, lam_c
+        bound = min(int(np.floor(best + 1e-6)), n)
+    return DualBound(bound=bound, lam=lam, grid_step_m=s, radius_m=rho, seconds=time.perf_counter() - t0,
+                     grid_bound=grid_bound if components else None, lp_devices=lp_devices)
+
+
+def _component_lp(incidence, lam: float) -> np.ndarray | None:
+    """The dual point w (0 <= w <= 1) of the Lagrangian linear program of one
+    component, max sum x - lam sum y s.t. x_i <= sum_{S ∋ i} y_S, 0 <= x <= 1, y >= 0, scaled so that every
+    candidate's sum of w is at most lam (checked here, not trusted to the solver); None when HiGHS fails."""
+    from scipy import sparse
+    from scipy.optimize import linprog
+
+    a = sparse.csr_matrix(incidence, dtype=float)          # (C, n)
+    c_n, n = a.shape
+    a_ub = sparse.hstack([sparse.identity(n, format="csr"), -a.T.tocsr()], format="csr")
+    cost = np.concatenate([-np.ones(n), np.full(c_n, lam)])
+    res = linprog(cost, A_ub=a_ub, b_ub=np.zeros(n), bounds=[(0, 1)] * n + [(0, None)] * c_n, method="highs")
+    if res.status != 0 or res.ineqlin is None:
+        return None
+    w = np.clip(-np.asarray(res.ineqlin.marginals), 0.0, 1.0)
+    t = float((a @ w).max()) * (1 + 1e-9) + 1e-12
+    return w * min(1.0, lam / t)
+
+
+def _component_bound(sc: Scenario, m: int, rho: float, w_grid: np.ndarray, t_grid: float, lam_grid: float,
+                     max_candidates: int) -> tuple[float, int, float]:
+    """(bound, devices bounded exactly, its multiplier) of the Lagrangian decomposition of the relaxation over the
+    connected components of the graph of devices closer than 2 rho (every disc's devices lie in one component).
+
+    For every ``lam >= 0`` and every dual point w of each component (0 <= w <= 1, every disc's sum of w at
+    most ``lam``), ``M lam + sum_i (1 - w_i)`` bounds maximum coverage.  A component of at most
+    ``max_candidates`` disc candidates (``disc_candidates``, which contain a superset of every disc's devices)
+    takes the dual of its exact linear program; the rest keep the grid's point ``w_grid`` (largest disc sum
+    ``t_grid``), scaled by ``min(1, lam / t_grid)``.  ``lam``: a golden-section search (``LP_LAMBDA_RANGE``)."""
+    from scipy import sparse
+    from scipy.sparse.csgraph import connected_components
+
+    dev = sc.devices_m[:, :2]
+    n = len(dev)
+    if lam_grid <= 0:
+        return float(n), 0, lam_grid
+    pairs = cKDTree(dev).query_pairs(2.0 * rho, output_type="ndarray")
+    graph = sparse.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    n_comp, label = connected_components(graph, directed=False)
+    n_cand = np.bincount(label, minlength=n_comp) + 2 * np.bincount(label[pairs[:, 0]], minlength=n_comp)
+    exact = n_cand <= max_candidates
+    grid_rows = ~exact[label]
+    order = np.argsort(label, kind="stable")
+    bounds = np.concatenate([[0], np.cumsum(np.bincount(label, minlength=n_comp))])
+    lp_rows, blocks = [], []
+    for c in np.flatnonzero(exact):
+        rows = order[bounds[c]:bounds[c + 1]]
+        cand = disc_candidates(dev[rows], rho)
+        inc = _incidence(dev[rows], cand, rho + EXACT_BOUND_RADIUS_SLACK_M)
+        lp_rows.append(rows)
+        blocks.append(inc[_undominated(inc, cand)] if inc.shape[0] > 1 else inc)
+    # one program for all of them: block diagonal, so its dual is every component's own
+    lp_rows = np.concatenate(lp_rows) if lp_rows else np.zeros(0, dtype=np.intp)
+    inc_all = sparse.block_diag(blocks, format="csr") if blocks else None
+
+    def total(lam):
+        """M lam + sum_i (1 - w_i) with every component's dual point at ``lam``: a bound for any lam."""
+        scale = min(1.0, lam / t_grid)
+        out = m * lam + float((1.0 - w_grid[grid_rows] * scale).sum())
+        if inc_all is not None:
+            w = _component_lp(inc_all, lam)
+            if w is None:  # the grid's point, feasible for every disc, stands in
+                w = w_grid[lp_rows] * scale
+            out += float((1.0 - w).sum())
+        return out
+
+    # golden-section search of log lam over LP_LAMBDA_RANGE x lam_grid (the bound is convex in lam for exact
+    # duals; every evaluated lam gives a valid bound, so the least one found is kept whatever the shape)
+    lo, hi = np.log(LP_LAMBDA_RANGE[0] * lam_grid), np.log(LP_LAMBDA_RANGE[1] * lam_grid)
+    g = (np.sqrt(5.0) - 1) / 2
+    a, b = hi - g * (hi - lo), lo + g * (hi - lo)
+    fa, fb = total(np.exp(a)), total(np.exp(b))
+    tried = [(fa, a), (fb, b), (total(lam_grid), np.log(lam_grid))]
+    for _ in range(LP_LAMBDA_EVALUATIONS - 2):
+        if fa <= fb:
+            hi, b, fb = b, a, fa
+            a = hi - g * (hi - lo)
+            fa = total(np.exp(a))
+            tried.append((fa, a))
+        else:
+            lo, a, fa = a, b, fb
+            b = lo + g * (hi - lo)
+            fb = total(np.exp(b))
+            tried.append((fb, b))
+    best, x = min(tried)
+    return best + 1e-6 * n, int(exact[label].sum()), float(np.exp(x))
 
 
 def _covers(scenario: Scenario, tree: cKDTree, p: np.ndarray, radius: float) -> np.ndarray:
