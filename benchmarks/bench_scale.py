@@ -9,11 +9,12 @@ N = 1000, 500 at N = 100,000), in three sweeps over N = 1000 .. 100,000:
 - ``hover``: N = 30,000 on 5000 m, M = 20 .. 500 alone.
 
 Pipeline: ``run_pipeline(scenario, PipelineConfig(scale="large"))``, K = 10 waypoints per segment, the LP-dual
-coverage bound (``coverage_dual_bound``: the integer programs of ``certify_coverage`` do not scale), refine's power
-program and FCL verification.  Each point runs in a fresh Python process (one BLAS thread); ``peak_mb`` is that
-process's peak resident memory (``ru_maxrss``, libraries included).  Exponents: per stage a least-squares fit
-``log t = c + a log N + b log M`` over every point.  Paper scenario 4 (seed 0) runs end to end, coverage bound
-included, on the paper path (today's default) and on the large path, in the same run.
+coverage bound (``coverage_dual_bound``, grid dual point and components' exact linear programs: the integer
+programs of ``certify_coverage`` do not scale), refine's power program and FCL verification.  Each point runs in
+a fresh Python process (one BLAS thread); ``peak_mb`` is that process's peak resident memory (``ru_maxrss``,
+libraries included).  Exponents: per stage a least-squares fit ``log t = c + a log N + b log M`` over every point.
+Paper scenario 4 (seed 0) runs end to end, coverage bound included, on the paper path (today's default) and on
+the large path, in the same run.
 
 Results: benchmarks/results/scale.{json,md,png}.
 
@@ -147,7 +148,8 @@ def _markdown(res: dict) -> str:
              "figures).", "",
              "Scenario `Scenario.large(N, M, area_m=L, n_clusters=N // 100, seed=0)`, M = 20 (N / 1000)^0.699; "
              "pipeline `PipelineConfig(scale=\"large\")`, K = 10; bound: the LP-dual bound of "
-             "`coverage_dual_bound` (the integer programs of `certify_coverage` do not scale).  peak MB: the "
+             "`coverage_dual_bound` (the grid's dual point, and each component of the device graph small enough by its "
+             "exact linear program; the integer programs of `certify_coverage` do not scale).  peak MB: the "
              "process's peak resident memory, libraries included.", ""]
     head = ["sweep", "N", "M", "L (m)", *STAGES, "total s", "peak MB", "f1", "bound", "f1/bound", "verified"]
     lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
