@@ -17,6 +17,12 @@ radius ``rho = sqrt(d_max^2 - Zmin^2)`` (``d_max`` for heights above ground) cen
 hover point covers a subset of one (the relaxation of ``certify_coverage``), so no plan covers more.  On
 isolated clusters that each fit one disc the bound is the exact optimum (the M largest clusters).
 
+Components (``_component_bound``, docs/scale.md): every disc's devices lie in one connected component of the
+graph of devices closer than 2 rho, so once the cardinality constraint is priced by one multiplier the
+relaxation separates; a component with few enough pair candidates (``disc_candidates``) takes the dual point of
+its exact linear program over them (rescaled until every candidate's sum is at most the multiplier), the others
+the grid's point, and the least total over a golden-section search of the multiplier is the bound.
+
 Placement (``greedy_disc_cover``): M times, the cell whose disc (radius ``rho``, cell centres) holds the most
 uncovered devices; the hover point goes to its centre, lifted over the hills like every placement, and the
 devices it really covers there (the evaluator's test: ``d_ij <= d_max`` and ``R_ij >= R_th`` at ``Pt_max``) are
