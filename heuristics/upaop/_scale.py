@@ -68,9 +68,11 @@ DUAL_GRID_STEP_RANGE_M = (1.0, SCALE_GRID_STEP_M)
 #: is 918 after none, 830 after 5, 813 after 20 and 811 after 50 (docs/scale.md)
 DUAL_ITERATIONS = 20
 #: most disc candidates (two per pair of devices closer than 2 rho, plus the devices) of one connected component
-#: of the device graph for its exact linear program; a larger component keeps the grid's dual point.  At N =
-#: 100,000 on 5 km one component holds 91% of the devices and 14 million candidates, far beyond this
-LP_MAX_CANDIDATES = 400_000
+#: of the device graph for its exact linear program; a larger component keeps the grid's dual point.  The
+#: benchmark's field of 1000 devices has one of 89,000 (bound 706 -> 663); a component of 837 dense devices and
+#: 163,000 candidates took 70 s for 876 -> 830 (3 s at this limit, 868).  At N = 100,000 on 5 km one component
+#: holds 91% of the devices and 14 million candidates
+LP_MAX_CANDIDATES = 100_000
 #: range of the components' Lagrangian multiplier, as factors of the grid bound's ``lam`` (the exact programs'
 #: discs are smaller, so their best multiplier is lower; any multiplier gives a valid bound)
 LP_LAMBDA_RANGE = (0.4, 1.2)
