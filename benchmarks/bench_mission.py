@@ -28,10 +28,10 @@ from pathlib import Path
 
 import numpy as np
 
-from wpcn_opt.core import Scenario, propulsion_power_w
+from wpcn_opt.core import Scenario, route_energy_j
 from wpcn_opt.core._jsonio import write_json_atomic, write_text_atomic
 from wpcn_opt.core._params import J_PER_WH
-from wpcn_opt.core._physics import hover_power_w, maximum_range_speed, minimum_power_speed
+from wpcn_opt.core._physics import maximum_range_speed, minimum_power_speed
 from wpcn_opt.core._scenario import DEFAULT_FREE_GROUND_THRESHOLD_M
 from wpcn_opt.core._tour import tour_length, tsp_tour
 from wpcn_opt.pipeline import PipelineConfig, run_pipeline
@@ -62,14 +62,14 @@ def lower_bound(plan) -> dict:
     tsp_m = tour_length(pts, order)
     hover_s = float(plan.evaluation.hover_time_s.sum())
     vertical_m = 2.0 * sc.takeoff_height_m
-    e_lb = hover_power_w(uav) * hover_s + float(propulsion_power_w(v, uav)) * (tsp_m + vertical_m) / v
+    e_lb = route_energy_j(tsp_m + vertical_m, hover_s, uav)["total_j"]
     s_min = math.ceil(e_lb / uav.usable_energy_j)
     return {"tsp_m": tsp_m, "tsp_exact": bool(exact), "hover_s": hover_s, "sorties_min": s_min,
             "energy_lb_wh": e_lb / J_PER_WH, "time_s": hover_s + (tsp_m + s_min * vertical_m) / v}
 
 
 def flight_wh(length_m: float, speed_mps: float, uav) -> float:
-    return float(propulsion_power_w(speed_mps, uav)) * length_m / speed_mps / J_PER_WH
+    return route_energy_j(length_m, 0.0, uav, speed_mps=speed_mps)["flight_j"] / J_PER_WH
 
 
 def main():

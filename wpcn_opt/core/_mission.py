@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._params import J_PER_WH
-from ._physics import hover_power_w, propulsion_power_w
+from ._physics import route_energy_j
 
 __all__ = ["HoverStop", "Sortie", "closed_tour_sortie", "home_sorties", "mission_summary", "format_mission"]
 
@@ -79,9 +79,8 @@ class Sortie:
     def energy_j(self, uav) -> dict:
         """Flight energy P(V) L / V and hover energy P(0) T_hover (Eq. 9 and 11) at this sortie's speed; the
         potential term vanishes from home to home."""
-        flight = float(propulsion_power_w(self.speed_mps, uav)) * self.flight_length_m / self.speed_mps
-        hover = hover_power_w(uav) * self.hover_time_s
-        return {"flight_j": flight, "hover_j": hover, "total_j": flight + hover}
+        e = route_energy_j(self.flight_length_m, self.hover_time_s, uav, speed_mps=self.speed_mps)
+        return {"flight_j": e["flight_j"], "hover_j": e["hover_j"], "total_j": e["flight_j"] + e["hover_j"]}
 
     def energy_wh(self, uav) -> float:
         """Total energy of this sortie (``energy_j``), Wh."""

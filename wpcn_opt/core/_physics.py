@@ -250,13 +250,14 @@ def cruise_speed_mps(value, uav: UAVParams) -> float:
 
 
 def route_energy_j(flight_length_m: float, hover_time_s: float, uav: UAVParams,
-                   start_altitude_m: float = 0.0, end_altitude_m: float = 0.0) -> dict:
-    """Energy of a mission (Eq. 11) at constant cruise speed ``uav.speed_mps``.
+                   start_altitude_m: float = 0.0, end_altitude_m: float = 0.0, *,
+                   speed_mps: float | None = None) -> dict:
+    """Energy of a mission (Eq. 11) at constant cruise speed ``speed_mps`` (default ``uav.speed_mps``).
 
     Returns a dict with ``flight_j`` (P(V) * length / V), ``hover_j`` (P(0) * hover time), ``potential_j``
     (m g (Z(T) - Z(0)), zero for a closed tour), and ``total_j``.  The kinetic term vanishes at constant speed.
     """
-    v = uav.speed_mps
+    v = uav.speed_mps if speed_mps is None else float(speed_mps)
     flight = float(propulsion_power_w(v, uav)) * float(flight_length_m) / v
     hover = hover_power_w(uav) * float(hover_time_s)
     potential = uav.mass_kg * GRAVITY_MPS2 * (float(end_altitude_m) - float(start_altitude_m))
