@@ -36,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .core._constraints import hover_constraints
 from .core._errors import NoSafePlanError, ValidationError, format_value
 from .core._jsonio import check_output_path, dumps, write_text_atomic
 from .core._optional import OptionalModule
@@ -104,13 +105,13 @@ def export_check(plan: Plan) -> dict:
     """``{"verified": bool, "reason": str | None, "min_clearance_m": float}``: the verdict export writes."""
     from .refine import verify
 
-    v = verify(plan)
-    report = plan.constraint_report()
+    v = verify(plan)   # the route's clearance; the hover placement's constraints need no second clearance pass
+    hover_ok = all(c["satisfied"] for c in hover_constraints(plan).values())
     reasons = []
     if not v.ok:
         reasons.append(f"the route collides at margin {v.margin_m:g} m (least clearance {v.min_clearance_m:.3g} m, "
                        f"pieces {v.colliding_segments[:10]})")
-    if not report["feasible_hover"]:
+    if not hover_ok:
         reasons.append("the hover placement breaks C1-C4")
     return {"verified": not reasons, "reason": "; ".join(reasons) or None,
             "min_clearance_m": float(v.min_clearance_m)}

@@ -72,27 +72,40 @@ def ceiling_headroom_m(plan, spacing_m: float = CLEARANCE_CHECK_SPACING_M):
                                spacing_m)
 
 
-def constraint_report(plan, spacing_m: float = CLEARANCE_CHECK_SPACING_M) -> dict:
+def hover_constraints(plan) -> dict:
+    """UPAOP's constraints (Eq. 18: C1-C4, C9-C11) of ``plan``, one entry each; no route is looked at."""
     sc = plan.scenario
-    q, w = plan.hover_points, plan.waypoints
-    ter = sc.terrain
+    q = plan.hover_points
     zlo, zhi = sc.hover_z_bounds_m(q[:, 0], q[:, 1])
     above = " above ground" if sc.above_ground else ""
-    margin = sc.clearance_m
-    clearance = plan.segment_clearance_m(spacing_m)
-    report = {
+    return {
         "C1": _box(q[:, 0], *sc.area_x_m, "hover x within the area"),
         "C2": _box(q[:, 1], *sc.area_y_m, "hover y within the area"),
         "C3": _box(q[:, 2], zlo, zhi, f"Zmin <= hover z{above} <= d_max"),
-        "C4": _floor(q[:, 2] - ter.height(q[:, 0], q[:, 1]), margin, "hover z - Ob(x, y) >= clearance_m"),
-        "C5": _box(w[..., 0], *sc.area_x_m, "waypoint x within the area"),
-        "C6": _box(w[..., 1], *sc.area_y_m, "waypoint y within the area"),
-        "C7": _box(w[..., 2], *sc.waypoint_z_bounds_m(w[..., 0], w[..., 1]), f"Zmin <= waypoint z{above} <= Zmax"),
-        "C8": _floor(w[..., 2] - ter.height(w[..., 0], w[..., 1]), margin, "waypoint z - Ob(x, y) >= clearance_m"),
+        "C4": _floor(q[:, 2] - sc.terrain.height(q[:, 0], q[:, 1]), sc.clearance_m,
+                     "hover z - Ob(x, y) >= clearance_m"),
         "C9": _box(plan.charging_power_w, *sc.power.charging_w, "Pc_min <= Pc <= Pc_max"),
         "C10": _box(plan.device_power_w, *sc.power.device_w, "Pt_min <= Pt <= Pt_max"),
         "C11": {"satisfied": True, "count": int(plan.evaluation.below_rate_count.sum()), "worst": 0.0,
                 "text": "R_ij >= R_th for every served pair (count: in-range pairs excluded by it)"},
+    }
+
+
+def constraint_report(plan, spacing_m: float = CLEARANCE_CHECK_SPACING_M) -> dict:
+    sc = plan.scenario
+    w = plan.waypoints
+    ter = sc.terrain
+    above = " above ground" if sc.above_ground else ""
+    margin = sc.clearance_m
+    clearance = plan.segment_clearance_m(spacing_m)
+    hover = hover_constraints(plan)
+    report = {
+        **{k: hover[k] for k in ("C1", "C2", "C3", "C4")},
+        "C5": _box(w[..., 0], *sc.area_x_m, "waypoint x within the area"),
+        "C6": _box(w[..., 1], *sc.area_y_m, "waypoint y within the area"),
+        "C7": _box(w[..., 2], *sc.waypoint_z_bounds_m(w[..., 0], w[..., 1]), f"Zmin <= waypoint z{above} <= Zmax"),
+        "C8": _floor(w[..., 2] - ter.height(w[..., 0], w[..., 1]), margin, "waypoint z - Ob(x, y) >= clearance_m"),
+        **{k: hover[k] for k in ("C9", "C10", "C11")},
         "clearance": _floor(clearance, margin, f"every flown point >= clearance_m above Ob (sampled every "
                                                f"{spacing_m:g} m)"),
     }
