@@ -156,3 +156,50 @@ def test_many_points_without_elkai_name_the_extra(monkeypatch):
     p = np.random.default_rng(4).uniform(0, 1000, (TSP_EXACT_MAX + 1, 3))
     with pytest.raises(MissingDependency, match=r"wpcn-opt\[scale\]"):
         tsp_tour(p)
+
+
+def test_large_path_with_a_home_flies_sorties_that_fit_the_battery(small_large):
+    from wpcn_opt.core import flown_segments
+    from wpcn_opt.core._errors import ValidationError
+
+    sc = small_large.replace(home_xy_m=(320.0, 260.0))
+    cfg = PipelineConfig(scale="large", n_waypoints=4, time_limit_s=None, coverage_bound=False)
+    r = run_pipeline(sc, cfg)
+    plan, m = r.plan, sc.n_hover_points
+    sizes = plan.sortie_sizes
+    assert len(sizes) >= 2 and sum(sizes) == m and r.extras["split_rounds"] >= 1
+    assert plan.waypoints.shape == (m + len(sizes), 4, 3)
+    starts, ends = plan.leg_endpoints()
+    home = tuple(sc.takeoff_point_m)
+    assert [tuple(p) for p in starts].count(home) == len(sizes) == [tuple(p) for p in ends].count(home)
+    usable = sc.uav.usable_energy_j
+    assert all(s.energy_j(sc.uav)["total_j"] <= usable for s in plan.sorties)
+    a, b = flown_segments(plan.hover_points, plan.waypoints, **plan.legs)
+    assert segment_clearance_m(sc.terrain, a, b).min() >= sc.clearance_m and r.verified
+
+    def reversed_map(function, items):    # chunks computed in another order give the same route
+        return [function(item) for item in items[::-1]][::-1]
+
+    again = run_pipeline(sc, cfg, mapper=reversed_map)
+    assert np.array_equal(again.plan.waypoints, plan.waypoints) and again.plan.sortie_sizes == sizes
+    with pytest.raises(ValidationError, match="battery_wh"):      # one hover point alone over the battery
+        run_pipeline(sc, cfg.replace(battery_wh=2.0))
+
+
+def test_bound_command_takes_the_lp_dual_at_city_size(small_large, tmp_path):
+    import json
+
+    from wpcn_opt.cli import main
+
+    many = small_large.replace(n_hover_points=70)          # the planner's large path: auto takes the LP dual
+    (tmp_path / "s.json").write_text(json.dumps(many.to_dict()))
+    assert main(["bound", str(tmp_path / "s.json"), "-q", "-o", str(tmp_path / "b.json")]) == 0
+    out = json.loads((tmp_path / "b.json").read_text())
+    assert out["format"] == "wpcn-bound" and out["method"] == "lp-dual"
+    assert out["bound"] == coverage_dual_bound(many).bound
+    small = Scenario.large(300, 5, area_m=500.0, n_clusters=6, seed=2)       # the paper path's certificate
+    (tmp_path / "p.json").write_text(json.dumps(small.to_dict()))
+    assert main(["bound", str(tmp_path / "p.json"), "-q", "-o", str(tmp_path / "c.json")]) == 0
+    cert = json.loads((tmp_path / "c.json").read_text())
+    assert cert["method"] == "certificate" and cert["upper_bound"] == certify_coverage(small).upper_bound
+    assert main(["bound", str(tmp_path / "p.json"), "--method", "lp-dual", "--step", "0.01", "-q"]) == 2

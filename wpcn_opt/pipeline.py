@@ -29,8 +29,6 @@ from .core._validation import check_bool, check_choice, check_int, check_real
 #: it over the battery budget is split again with the budget shrunk by its excess
 MAX_SPLIT_ROUNDS = 4
 
-__all__ = ["PipelineConfig", "PipelineResult", "run_pipeline", "format_summary"]
-
 __all__ = ["PipelineConfig", "PipelineResult", "run_pipeline", "format_summary", "SCALE_PATHS",
            "LARGE_MIN_DEVICES", "LARGE_MIN_HOVER_POINTS", "pipeline_path"]
 
@@ -253,28 +251,39 @@ def run_pipeline(scenario: Scenario, config: PipelineConfig | None = None, *, pr
                 bound = int(certify_coverage(scenario).upper_bound)
             seconds["coverage_bound"] = time.perf_counter() - t
 
-    hover_plan, budget_j, extras = plan, scenario.uav.usable_energy_j, {}
-    for split_round in range(1, MAX_SPLIT_ROUNDS + 1):
-        if scenario.has_home:
-            from .core._sorties import plan_sorties
-            plan = plan_sorties(hover_plan, budget_j=budget_j, time_limit_s=config.time_limit_s)
-        plan, heuristic_plan, route, report = _route_and_refine(plan, config, seconds, progress)
-        if not scenario.has_home:
-            break
-        need = max(s.energy_j(scenario.uav)["total_j"] for s in plan.sorties)
-        extras = {"split_rounds": split_round, "split_budget_wh": budget_j / J_PER_WH}
-        if need <= scenario.uav.usable_energy_j:
-            break
-        budget_j *= scenario.uav.usable_energy_j / need
-    else:
-        raise NoSafePlanError(f"No split into sorties fits the battery after {MAX_SPLIT_ROUNDS} rounds: the routed "
-                              f"sorties' detours keep one of them above the usable "
-                              f"{scenario.uav.usable_energy_j / J_PER_WH:.1f} Wh.")
+    def route_stage(plan):
+        return _route_and_refine(plan, config, seconds, progress)
 
+    (plan, heuristic_plan, route, report), extras = _fit_battery(plan, config, seconds, route_stage)
     verdict = _verify(plan, config, seconds, progress)
     return PipelineResult(plan=plan, heuristic_plan=heuristic_plan, config=config, stage_seconds=seconds,
                           hover_result=hover, route_result=route, refine_report=report, verify_result=verdict,
                           coverage_bound=bound, extras={"path": "paper", **extras})
+
+
+def _fit_battery(hover_plan, config, seconds, route_stage):
+    """``(route_stage(plan), extras)``: the routed mission of ``hover_plan``.  With a home its hover points are first
+    split into sorties that fit the battery (``plan_sorties``, timed as ``order``); a routed sortie whose detours
+    take it over the usable energy is split again with the budget shrunk by its excess (``MAX_SPLIT_ROUNDS``).
+    ``route_stage(plan) -> (plan, heuristic plan, route result, refine report)``."""
+    scenario = hover_plan.scenario
+    if not scenario.has_home:
+        return route_stage(hover_plan), {}
+    from .core._sorties import plan_sorties
+
+    usable_j = scenario.uav.usable_energy_j
+    budget_j = usable_j
+    for split_round in range(1, MAX_SPLIT_ROUNDS + 1):
+        t = time.perf_counter()
+        plan = plan_sorties(hover_plan, budget_j=budget_j, time_limit_s=config.time_limit_s)
+        seconds["order"] = seconds.get("order", 0.0) + time.perf_counter() - t
+        out = route_stage(plan)
+        need = max(s.energy_j(scenario.uav)["total_j"] for s in out[0].sorties)
+        if need <= usable_j:
+            return out, {"split_rounds": split_round, "split_budget_wh": budget_j / J_PER_WH}
+        budget_j *= usable_j / need
+    raise NoSafePlanError(f"No split into sorties fits the battery after {MAX_SPLIT_ROUNDS} rounds: the routed "
+                          f"sorties' detours keep one of them above the usable {usable_j / J_PER_WH:.1f} Wh.")
 
 
 def _refine(plan, config, seconds, progress, *, waypoints, hover, label):
@@ -308,17 +317,7 @@ def _local_map(function, items) -> list:
 
 def _run_large(scenario: Scenario, config: PipelineConfig, *, progress: bool, mapper) -> PipelineResult:
     """The city-size path (docs/scale.md): every stage linear or near-linear in N and M."""
-    if scenario.has_home:
-        raise ValidationError("The large path plans the paper's closed tour; a scenario with a home (sorties "
-                              "from home and back) needs scale='paper' (--scale paper).")
-    from functools import partial
-
-    import numpy as np
-
     from wpcn_opt.heuristics.upaop import coverage_dual_bound, select, solve_hover
-    from wpcn_opt.heuristics.uttop import segment_chunks
-
-    from .core._tour import order_tour
 
     mapper = mapper or _local_map
     seconds: dict = {}
@@ -336,27 +335,10 @@ def _run_large(scenario: Scenario, config: PipelineConfig, *, progress: bool, ma
         bound = dual.bound
         seconds["coverage_bound"] = time.perf_counter() - t
 
-    t = time.perf_counter()
-    with elapsed_progress("order: tour", progress):
-        perm = order_tour(plan.hover_points, config.order, time_limit_s=config.time_limit_s)
-        plan = plan.replace(hover_points=plan.hover_points[perm], charging_power_w=plan.charging_power_w[perm])
-    seconds["order"] = time.perf_counter() - t
+    def route_stage(plan):
+        return _large_route_and_refine(plan, config, seconds, progress, mapper)
 
-    t = time.perf_counter()
-    k = config.n_waypoints if config.route_algorithm is not None else 0
-    if k > 0:
-        with elapsed_progress("route: per-segment waypoints", progress):
-            work = partial(_segment_work, scenario, plan.hover_points, k)
-            parts = mapper(work, segment_chunks(scenario.n_hover_points))
-            w = np.concatenate([p[0] for p in parts])
-        route_prov = {"algorithm": "per-segment", "K": k, "order": config.order, "permutation": perm.tolist(),
-                      "min_clearance_m": float(min(float(p[1].min()) for p in parts))}
-        plan = plan.replace(waypoints=w, provenance={**plan.provenance, "route": route_prov})
-    seconds["route"] = time.perf_counter() - t
-    heuristic_plan = plan
-
-    plan, report = _refine(plan, config, seconds, progress, waypoints=False, hover=False,
-                           label="refine: power program")
+    (plan, heuristic_plan, _, report), extras = _fit_battery(plan, config, seconds, route_stage)
     verdict = _verify(plan, config, seconds, progress)
     why = "scale='large'" if config.scale == "large" else (
         f"scale='auto': N = {scenario.n_devices} >= {LARGE_MIN_DEVICES} or M = {scenario.n_hover_points} >= "
@@ -367,7 +349,46 @@ def _run_large(scenario: Scenario, config: PipelineConfig, *, progress: bool, ma
     plan = plan.replace(provenance={**plan.provenance, "pipeline": path})
     return PipelineResult(plan=plan, heuristic_plan=heuristic_plan, config=config, stage_seconds=seconds,
                           hover_result=hover, route_result=None, refine_report=report, verify_result=verdict,
-                          coverage_bound=bound, extras=path)
+                          coverage_bound=bound, extras={**path, **extras})
+
+
+def _large_route_and_refine(plan, config, seconds, progress, mapper):
+    """The large path's order (the closed tour; sorties come ordered), per-segment route and power program:
+    (plan, heuristic plan, None, report)."""
+    from functools import partial
+
+    import numpy as np
+
+    from wpcn_opt.heuristics.uttop import segment_chunks
+
+    from .core._tour import order_tour
+
+    scenario = plan.scenario
+    perm = None
+    if not scenario.has_home:
+        t = time.perf_counter()
+        with elapsed_progress("order: tour", progress):
+            perm = order_tour(plan.hover_points, config.order, time_limit_s=config.time_limit_s)
+            plan = plan.replace(hover_points=plan.hover_points[perm], charging_power_w=plan.charging_power_w[perm])
+        seconds["order"] = seconds.get("order", 0.0) + time.perf_counter() - t
+
+    t = time.perf_counter()
+    k = config.n_waypoints if config.route_algorithm is not None else 0
+    if k > 0:
+        with elapsed_progress("route: per-segment waypoints", progress):
+            work = partial(_segment_work, scenario, plan.hover_points, k, plan.legs)
+            parts = mapper(work, segment_chunks(plan.n_legs))
+            w = np.concatenate([p[0] for p in parts])
+        route_prov = {"algorithm": "per-segment", "K": k, "order": config.order,
+                      "min_clearance_m": float(min(float(p[1].min()) for p in parts))}
+        if perm is not None:
+            route_prov["permutation"] = perm.tolist()
+        plan = plan.replace(waypoints=w, provenance={**plan.provenance, "route": route_prov})
+    seconds["route"] = seconds.get("route", 0.0) + time.perf_counter() - t
+    heuristic_plan = plan
+    plan, report = _refine(plan, config, seconds, progress, waypoints=False, hover=False,
+                           label="refine: power program")
+    return plan, heuristic_plan, None, report
 
 
 def _route_and_refine(plan, config, seconds, progress):
@@ -395,10 +416,11 @@ def _route_and_refine(plan, config, seconds, progress):
     return plan, heuristic_plan, route, report
 
 
-def _segment_work(scenario, hover_points, k, chunk):
-    """One chunk ``(start, stop)`` of segments' waypoints (a top-level function, so a Dask worker can run it)."""
+def _segment_work(scenario, hover_points, k, legs, chunk):
+    """One chunk ``(start, stop)`` of legs' waypoints (a top-level function, so a Dask worker can run it);
+    ``legs``: ``Plan.legs``."""
     from wpcn_opt.heuristics.uttop import segment_waypoints
-    return segment_waypoints(scenario, hover_points, k, *chunk)
+    return segment_waypoints(scenario, hover_points, k, *chunk, **legs)
 
 
 def format_summary(s: dict) -> str:

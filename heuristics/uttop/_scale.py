@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from wpcn_opt.core import CLEARANCE_CHECK_SPACING_M, sagitta_dip_m, segment_clearance_m
+from wpcn_opt.core._evaluate import leg_endpoints, leg_stations
 from wpcn_opt.core._waypoints import climb_cruise_descend, cruise_altitude_m, straight_waypoints
 
 from ._errors import RouteNotFound
@@ -68,15 +69,26 @@ def segment_chunks(n_segments: int, size: int = SEGMENTS_PER_CHUNK) -> list[tupl
     return [(a, min(a + size, n_segments)) for a in range(0, n_segments, size)]
 
 
+def _leg_name(leg: int, q, takeoff_m, sortie_sizes) -> str:
+    """``hover point i -> j`` (home for the take-off point) of one leg, as an error message names it."""
+    m = len(q)
+    if takeoff_m is None:
+        return f"hover point {leg} -> {(leg + 1) % m}"
+    start, end, _ = leg_stations(m, sortie_sizes or (m,))
+    return " -> ".join("home" if s == m else f"hover point {s}" for s in (start[leg], end[leg]))
+
+
 def segment_waypoints(scenario, hover_points, K: int, start: int, stop: int,
-                      spacing_m: float = CLEARANCE_CHECK_SPACING_M) -> tuple[np.ndarray, np.ndarray]:
-    """(waypoints (stop - start, K, 3), least clearance of each segment) of segments ``start .. stop - 1`` of the
-    closed tour through ``hover_points`` (M, 3)."""
+                      spacing_m: float = CLEARANCE_CHECK_SPACING_M, *, takeoff_m=None,
+                      sortie_sizes=None) -> tuple[np.ndarray, np.ndarray]:
+    """(waypoints (stop - start, K, 3), least clearance of each segment) of legs ``start .. stop - 1`` of the
+    mission through ``hover_points`` (M, 3): the closed tour's segments, or with ``takeoff_m`` the legs of the
+    sorties ``sortie_sizes`` from the take-off point and back (``leg_endpoints``)."""
     terrain = scenario.terrain
     q = np.asarray(hover_points, dtype=float)
-    m = q.shape[0]
+    starts, ends = leg_endpoints(q, takeoff_m, sortie_sizes)
     j = np.arange(start, stop)
-    a, b = q[j], q[(j + 1) % m]
+    a, b = starts[j], ends[j]
     zmax = scenario.waypoint_altitude_m[1]
     dip = sagitta_dip_m(terrain.curvature_bound(), spacing_m)
     need = scenario.clearance_m + dip
@@ -85,7 +97,13 @@ def segment_waypoints(scenario, hover_points, K: int, start: int, stop: int,
         nodes = np.concatenate([a[:, None], w, b[:, None]], axis=1)
         return segment_clearance_m(terrain, nodes[:, :-1], nodes[:, 1:], spacing_m)
 
-    w = straight_waypoints(q, K)[j]
+    def band(w):
+        """Waypoints into the altitude band (C7): a leg from the take-off point starts below Zmin."""
+        lo, hi = scenario.waypoint_z_bounds_m(w[..., 0], w[..., 1])
+        w[..., 2] = np.minimum(np.maximum(w[..., 2], lo), hi)
+        return w
+
+    w = band(straight_waypoints(a, K, b))
     cl = clearance(a, b, w)
     # an end with less room than the allowance can only be held to clearance_m itself (its hover point is exact)
     room = np.concatenate([a[:, None, 2] - terrain.height(a[:, 0], a[:, 1])[:, None],
@@ -103,11 +121,13 @@ def segment_waypoints(scenario, hover_points, K: int, start: int, stop: int,
             route = _detour(scenario, a[bad[i]], b[bad[i]], K, need + DEFAULT_REPAIR_BUFFER_M, spacing_m)
             if route is None:
                 s = int(j[bad[i]])
-                raise RouteNotFound(f"No collision-free route found for segment {s} (hover point {s} -> "
-                                    f"{(s + 1) % m}): the ground under it needs a cruise altitude of {float(z[i]):.4g} "
+                leg = _leg_name(s, q, takeoff_m, sortie_sizes)
+                raise RouteNotFound(f"No collision-free route found for segment {s} ({leg}): the ground under "
+                                    f"it needs a cruise altitude of {float(z[i]):.4g} "
                                     f"m, above Zmax = {zmax:g} m, and no detour of up to {DETOUR_FACTORS[-1]:g} "
                                     "times its length clears it.", segment=s, clearance_m=float(cl[bad[i]].min()))
             w[bad[i]] = route
+        w[bad] = band(w[bad])
         cl[bad] = clearance(a[bad], b[bad], w[bad])
     worst = np.flatnonzero((cl < thr).any(axis=1))
     if worst.size:
