@@ -1,5 +1,6 @@
 """Hover-stage commands: ``hover`` (run a UPAOP algorithm, write a front), ``select`` (CWMS / TEMS plan from a
-front) and ``bound`` (the integer-program upper bound of distinct coverage)."""
+front) and ``bound`` (a proven upper bound of distinct coverage: the integer programs, or at city size the LP
+dual)."""
 
 from __future__ import annotations
 
@@ -18,6 +19,9 @@ from ._common import (
     show_progress,
     with_header,
 )
+
+#: ``bound --method``: ``auto`` picks ``lp-dual`` where the planner takes the large path
+BOUND_METHODS = ("auto", "certificate", "lp-dual")
 
 
 def register(sub) -> None:
@@ -66,11 +70,15 @@ def register(sub) -> None:
                    flags={"tems_coverage_fraction": "--tems-fraction", "strategy": "--strategy"})
 
     p = sub.add_parser("bound", help="best feasible distinct coverage, a proven upper bound and the gap",
-                       description="Integer programs (HiGHS) over the exact candidate set (discs with two devices "
-                                   "on the boundary, and single devices): the best feasible placement (lifted over "
-                                   "the hills, C4 and C11 checked) and a proven upper bound (discs of the Zmin "
-                                   "radius anywhere); no plan covers more distinct devices than the bound.  --step "
-                                   "also runs the relaxed grid program and keeps the smaller bound.")
+                       description="A proven upper bound of the distinct devices the scenario's M hover points can "
+                                   "cover (discs of the Zmin radius anywhere); no plan covers more.  --method "
+                                   "certificate: integer programs (HiGHS) over the exact candidate set (discs with "
+                                   "two devices on the boundary, and single devices), with the best feasible "
+                                   "placement (lifted over the hills, C4 and C11 checked) and the gap; --step also "
+                                   "runs the relaxed grid program and keeps the smaller bound.  --method lp-dual: the "
+                                   "city-size bound of the large path (docs/scale.md), a checked dual point of the "
+                                   "linear relaxation; --step is its grid's cell width.  auto: lp-dual where the "
+                                   "planner takes the large path (from 10,000 devices or 61 hover points).")
     p.add_argument("scenario", help="scenario file or built-in name paper-1 .. paper-6 ('-': standard input)")
     p.add_argument("--scenario-seed", type=int, default=0,
                    help="seed of the device positions of a built-in scenario")
@@ -78,6 +86,9 @@ def register(sub) -> None:
                    help="also the relaxed grid bound with this step in m (default: none)")
     p.add_argument("--time-limit", type=float, default=DEFAULT_CERTIFY_TIME_LIMIT_S,
                    help="time limit of each integer program in s")
+    p.add_argument("--method", choices=BOUND_METHODS, default="auto",
+                   help="certificate (integer programs), lp-dual (city size) or auto (default: by size, as the "
+                        "planner)")
     add_quiet(p, help_text="no progress and no 'wrote FILE' line")
     add_output(p, help_text="also write the result as JSON (default: none; '-': standard output, the summary "
                             "line then goes to standard error)")
@@ -126,6 +137,12 @@ def _select(args) -> int:
 def _bound(args) -> int:
     from wpcn_opt.heuristics.upaop import certify_coverage
     sc = load_scenario(args.scenario, seed=args.scenario_seed)
+    method = args.method
+    if method == "auto":
+        from wpcn_opt.pipeline import PipelineConfig, pipeline_path
+        method = "lp-dual" if pipeline_path(sc, PipelineConfig()) == "large" else "certificate"
+    if method == "lp-dual":
+        return _dual_bound(args, sc)
     with elapsed_progress(f"bound: integer programs (time limit {args.time_limit:g} s each)",
                           show_progress(args.quiet)):
         c = certify_coverage(sc, time_limit_s=args.time_limit, grid_step_m=args.step)
@@ -134,5 +151,18 @@ def _bound(args) -> int:
           f"(M = {sc.n_hover_points}, {state}); {c.n_candidates} candidates, {c.seconds:.1f} s",
           file=info_stream(args))
     if args.output:
-        emit_json(with_header("wpcn-bound", c.to_dict()), args.output, args)
+        emit_json(with_header("wpcn-bound", {"method": "certificate", **c.to_dict()}), args.output, args)
+    return 0
+
+
+def _dual_bound(args, sc) -> int:
+    from wpcn_opt.heuristics.upaop import coverage_dual_bound
+    with elapsed_progress("bound: LP dual on the density grid and the components' programs",
+                          show_progress(args.quiet)):
+        b = coverage_dual_bound(sc, grid_step_m=args.step)
+    print(f"proven upper bound {b.bound} devices (M = {sc.n_hover_points}, LP dual; the grid's point alone "
+          f"{b.grid_bound}, {b.lp_devices} of {sc.n_devices} devices bounded by their components' exact programs), "
+          f"{b.seconds:.1f} s", file=info_stream(args))
+    if args.output:
+        emit_json(with_header("wpcn-bound", b.to_dict()), args.output, args)
     return 0
