@@ -1,0 +1,66 @@
+"""Steps both paths share: the battery split into sorties, refine and verify, each timed."""
+
+from __future__ import annotations
+
+import time
+
+from ..core._errors import NoSafePlanError
+from ..core._params import J_PER_WH
+from ..core._text import elapsed_progress
+
+#: splits tried for a mission with a home: the split uses straight legs, so a routed sortie whose detours take
+#: it over the battery budget is split again with the budget shrunk by its excess
+MAX_SPLIT_ROUNDS = 4
+
+def _fit_battery(hover_plan, config, seconds, route_stage):
+    """``(route_stage(plan), extras)``: the routed mission of ``hover_plan``.  With a home its hover points are first
+    split into sorties that fit the battery (``plan_sorties``, timed as ``order``); a routed sortie whose detours
+    take it over the usable energy is split again with the budget shrunk by its excess (``MAX_SPLIT_ROUNDS``).
+    ``route_stage(plan) -> (plan, heuristic plan, route result, refine report)``."""
+    scenario = hover_plan.scenario
+    if not scenario.has_home:
+        return route_stage(hover_plan), {}
+    from ..core._sorties import plan_sorties
+
+    usable_j = scenario.uav.usable_energy_j
+    budget_j = usable_j
+    for split_round in range(1, MAX_SPLIT_ROUNDS + 1):
+        t = time.perf_counter()
+        plan = plan_sorties(hover_plan, budget_j=budget_j, time_limit_s=config.time_limit_s)
+        seconds["order"] = seconds.get("order", 0.0) + time.perf_counter() - t
+        out = route_stage(plan)
+        need = max(s.energy_j(scenario.uav)["total_j"] for s in out[0].sorties)
+        if need <= usable_j:
+            return out, {"split_rounds": split_round, "split_budget_wh": budget_j / J_PER_WH}
+        budget_j *= usable_j / need
+    raise NoSafePlanError(f"No split into sorties fits the battery after {MAX_SPLIT_ROUNDS} rounds: the routed "
+                          f"sorties' detours keep one of them above the usable {usable_j / J_PER_WH:.1f} Wh.")
+
+
+def _refine(plan, config, seconds, progress, *, waypoints, hover, label):
+    """The refine stage when ``config.refine``, timed into ``seconds``: ``(plan, refine report or None)``."""
+    report = None
+    if config.refine:
+        from wpcn_opt.refine import refine
+        t = time.perf_counter()
+        with elapsed_progress(label, progress):
+            plan, report = refine(plan, powers=True, waypoints=waypoints, hover=hover,
+                                  max_seconds=config.time_limit_s)
+        seconds["refine"] = seconds.get("refine", 0.0) + time.perf_counter() - t
+    return plan, report
+
+
+def _verify(plan, config, seconds, progress):
+    """The final verification when ``config.verify``, timed into ``seconds``: the verdict or None."""
+    verdict = None
+    if config.verify:
+        from wpcn_opt.refine import verify
+        t = time.perf_counter()
+        with elapsed_progress("verify", progress):
+            verdict = verify(plan)
+        seconds["verify"] = time.perf_counter() - t
+    return verdict
+
+
+def _local_map(function, items) -> list:
+    return [function(item) for item in items]
