@@ -153,6 +153,9 @@ def test_one_hover_point_beyond_the_battery_is_refused_naming_it():
     with pytest.raises(ValidationError, match=r"Hover point 2 alone needs 14\.\d Wh"):
         split_tour([10.0, 10, 10], [5.0, 5], [10.0, 10, 10], [10.0, 10, 300], vertical_m=5.0, uav=uav,
                    budget_j=uav.usable_energy_j)
+    with pytest.raises(ValidationError, match=r"Hover point 7 at \(3\.0, 4\.0, 5\.5\) m alone needs 14\.\d Wh"):
+        split_tour([10.0, 10, 10], [5.0, 5], [10.0, 10, 10], [10.0, 10, 300], vertical_m=5.0, uav=uav,
+                   budget_j=uav.usable_energy_j, hover_index=[5, 6, 7], positions_m=[[0, 0, 5]] * 2 + [[3, 4, 5.5]])
 
 
 def test_leg_layout_of_sorties():

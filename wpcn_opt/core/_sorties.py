@@ -30,14 +30,15 @@ def sortie_need_j(flight_length_m: float, hover_s: float, uav) -> float:
 
 
 def split_tour(out_m, leg_m, back_m, hold_s, *, vertical_m: float, uav, budget_j: float,
-               hover_index=None) -> tuple[int, ...]:
+               hover_index=None, positions_m=None) -> tuple[int, ...]:
     """The sortie sizes of the optimal split of a giant tour (module docstring).
 
     ``out_m`` (M,): take-off point -> hover point i; ``back_m`` (M,): hover point i -> take-off point;
     ``leg_m`` (M - 1,): hover point i -> i + 1 along the giant tour; ``hold_s`` (M,): hold at each; ``vertical_m``:
     climb plus descent of one sortie.  Minimises the total flight length subject to every sortie's energy
     <= ``budget_j``.  A hover point that cannot be served alone within the budget is refused, naming it and the
-    energy it needs (``hover_index`` (M,): its row in the plan, default its place in the giant tour)."""
+    energy it needs (``hover_index`` (M,): its row in the plan, default its place in the giant tour;
+    ``positions_m`` (M, 3): the hover points along the giant tour, so the message also gives its position)."""
     out_m, back_m, hold_s = (np.asarray(v, dtype=float) for v in (out_m, back_m, hold_s))
     leg_m = np.asarray(leg_m, dtype=float)
     m = out_m.size
@@ -46,7 +47,9 @@ def split_tour(out_m, leg_m, back_m, hold_s, *, vertical_m: float, uav, budget_j
     alone = np.array([sortie_need_j(vertical_m + out_m[i] + back_m[i], hold_s[i], uav) for i in range(m)])
     if (alone > budget_j).any():
         i = int(np.argmax(alone))
-        name = i if hover_index is None else int(hover_index[i])
+        name = str(i if hover_index is None else int(hover_index[i]))
+        if positions_m is not None:
+            name += " at (" + ", ".join(f"{v:.1f}" for v in np.asarray(positions_m, dtype=float)[i]) + ") m"
         raise ValidationError(f"Hover point {name} alone needs {alone[i] / J_PER_WH:.1f} Wh (its legs from and back "
                               f"to home and its {hold_s[i]:.0f} s hold), more than the usable "
                               f"{budget_j / J_PER_WH:.1f} Wh of the battery (battery_wh {uav.battery_wh:g} less "
@@ -85,7 +88,7 @@ def plan_sorties(plan, *, budget_j: float | None = None, time_limit_s: float | N
     leg = np.sqrt((np.diff(g, axis=0) ** 2).sum(-1))
     hold = plan.evaluation.hover_time_s[0][order]
     sizes = split_tour(dist_t, leg, dist_t, hold, vertical_m=2.0 * sc.takeoff_height_m, uav=uav, budget_j=budget,
-                       hover_index=order)
+                       hover_index=order, positions_m=g)
     split = plan.replace(hover_points=g, charging_power_w=plan.charging_power_w[order], waypoints=None,
                          sortie_sizes=sizes)
     perm = order_mission(split.hover_points, "tsp", takeoff_m=t, sortie_sizes=sizes, time_limit_s=time_limit_s)
