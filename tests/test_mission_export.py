@@ -326,7 +326,7 @@ def test_two_sorties_write_two_mission_files_each_from_its_home(tmp_path, paper_
         check = export_plan(paper_plan, fmt, ORIGIN, tmp_path / name, sorties=sorties)
         stem, ext = name.split(".")
         assert check["paths"] == [str(tmp_path / f"{stem}-{k}.{ext}") for k in (1, 2)]
-        assert not (tmp_path / name).exists()
+        assert not (tmp_path / name).exists() and check["stale"] == []
     for k, s in enumerate(sorties, start=1):
         doc = json.loads((tmp_path / f"m-{k}.plan").read_text())
         assert qgc_errors(doc) == [] and doc["wpcn_opt"]["sortie"] == k and doc["wpcn_opt"]["sorties"] == 2
@@ -527,3 +527,18 @@ def test_export_marks_a_verified_plan_verified(tmp_path, paper_plan):
     f = tmp_path / "m.geojson"
     check = export_plan(paper_plan, "geojson", ORIGIN, f)
     assert check["verified"] and json.loads(f.read_text())["wpcn_opt"]["verified"] is True
+
+
+def test_files_left_by_an_earlier_export_with_more_sorties_are_named_not_touched(tmp_path, capsys, paper_plan):
+    p = tmp_path / "plan.json"
+    paper_plan.save(p)
+    for k in (1, 2):                           # an earlier two-sortie mission; m-4 is not in the run from m-1
+        (tmp_path / f"m-{k}.plan").write_text("old")
+    (tmp_path / "m-4.plan").write_text("old")
+    capsys.readouterr()
+    assert main(["export", str(p), "--format", "qgc", "--origin", "47,8,400", "-o", str(tmp_path / "m.plan")]) == 0
+    err = capsys.readouterr().err
+    assert err.count("left from an earlier export") == 2 and "m-1.plan" in err and "m-2.plan" in err
+    assert "m-4.plan" not in err and (tmp_path / "m-1.plan").read_text() == "old"     # warned, never removed
+    check = export_plan(paper_plan, "qgc", ORIGIN, tmp_path / "m.plan", sorties=_cut_in_two(paper_plan))
+    assert check["stale"] == []                 # m-1 and m-2 overwritten; m-3 does not exist, so m-4 is not named

@@ -47,6 +47,7 @@ from .core._validation import check_choice, check_real
 
 __all__ = ["EXPORT_FORMATS", "ALT_FRAMES", "FIRMWARES", "GEOID_GRID", "GeoOrigin", "GeoreferencedFrame",
            "MissionItem", "parse_origin", "mission_frame", "check_alt_frame", "sortie_items", "sortie_paths",
+           "stale_sortie_paths",
            "frame_altitude_m", "geoid_separation_m", "to_qgc_plan", "to_wpl", "to_geojson", "to_kml",
            "mission_texts", "export_plan", "export_check", "UnverifiedPlan"]
 
@@ -560,6 +561,18 @@ def sortie_paths(path, n: int) -> list[Path]:
     return [path.with_name(f"{path.stem}-{k}{path.suffix}") for k in range(1, n + 1)]
 
 
+def stale_sortie_paths(path, n: int) -> list[Path]:
+    """Files beside ``path`` that an earlier export with more sorties wrote and this one (``n`` files) does not
+    overwrite: ``NAME-k.EXT`` for k = n + 1, ... (k = 1, ... when ``n`` is one), as long as they exist.  Export
+    names them and leaves them (it writes only where asked), so nobody uploads one as part of this mission."""
+    path = Path(path)
+    stale, k = [], (1 if n == 1 else n + 1)
+    while (p := path.with_name(f"{path.stem}-{k}{path.suffix}")).exists():
+        stale.append(p)
+        k += 1
+    return stale
+
+
 def mission_texts(plan: Plan, fmt: str, frame, *, alt_frame: str = "relative", firmware: str = "generic",
                   sorties=None, check: dict | None = None, geoid_grid: str = GEOID_GRID) -> list[str]:
     """The texts export writes: one per sortie for qgc and wpl, one for geojson and kml."""
@@ -589,7 +602,8 @@ def export_plan(plan: Plan, fmt: str, frame, path, *, force: bool = False, alt_f
                 firmware: str = "generic", sorties=None, geoid_grid: str = GEOID_GRID) -> dict:
     """Write ``plan`` as ``fmt`` after ``export_check``: a plan that is not verified raises ``UnverifiedPlan``
     (nothing written) unless ``force``.  Every text is built first, then each file is written atomically.
-    Returns the check with ``"paths"``, the files written."""
+    Returns the check with ``"paths"``, the files written, and ``"stale"``, the files of an earlier export
+    beside them that are not part of this mission (``stale_sortie_paths``)."""
     check_choice(fmt, "format", EXPORT_FORMATS)
     check_choice(firmware, "firmware", tuple(FIRMWARES))
     check_alt_frame(alt_frame, plan.scenario)
@@ -604,4 +618,5 @@ def export_plan(plan: Plan, fmt: str, frame, path, *, force: bool = False, alt_f
     paths = [check_output_path(p) for p in sortie_paths(path, len(texts))]   # every path before any file
     for text, p in zip(texts, paths):
         write_text_atomic(p, text)
-    return {**check, "paths": [str(p) for p in paths]}
+    return {**check, "paths": [str(p) for p in paths],
+            "stale": [str(p) for p in stale_sortie_paths(path, len(paths))]}

@@ -325,6 +325,9 @@ def _export(args) -> int:
                         alt_frame=args.alt_frame, firmware=args.firmware)
     for path in check["paths"]:
         say_wrote(path, args)
+    for path in check["stale"]:
+        print(f"wpcn-opt: warning: {path} is left from an earlier export and is not part of this mission "
+              f"({len(check['paths'])} file(s)); remove it before uploading", file=sys.stderr)
     if not check["verified"]:
         print(f"wpcn-opt: warning: exported an unverified plan (--force): {check['reason']}", file=sys.stderr)
     return 0
