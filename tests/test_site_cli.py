@@ -328,3 +328,29 @@ def test_devices_as_geojson_points_or_xy_columns_give_the_same_scenario(tmp_path
     mixed = _csv(tmp_path / "mixed.csv", [(*dev[0], 5), (*dev[1], 6)], header="lat,lon,data_mbit")
     with pytest.raises(ValidationError, match="'data_mbit' must hold one value for every device"):
         build_site(ramp, home=home_latlon, devices=mixed, n_hover_points=2)
+
+
+def test_clustered_random_devices_stand_on_flat_ground_in_clusters(tmp_path):
+    e, n = _centres()
+    z = 1000.0 + np.where(e - E0 > 300, 0.5 * (e - E0 - 300), 0.0)      # flat west half, a 0.5 slope east half
+    dem = _tif(tmp_path / "half.tif", z)
+    ring_e = np.array([E0 + 100, E0 + 500, E0 + 500, E0 + 100, E0 + 100])
+    ring_n = np.array([N0 - 100, N0 - 100, N0 - 500, N0 - 500, N0 - 100])
+    lat, lon = _latlon(ring_e, ring_n)
+    area = tmp_path / "a.geojson"
+    area.write_text(json.dumps({"type": "Polygon", "coordinates": [[[b, a] for a, b in zip(lat, lon)]]}))
+    kw = dict(home=_latlon(E0 + 300, N0 - 300), area=area, random_devices=1000, seed=3, n_hover_points=2)
+    sc = build_site(dem, clusters=8, **kw)
+    uniform = build_site(dem, **kw)
+    gx, gy = sc.terrain.gradient(*sc.devices_m.T)
+    assert sc.n_devices == 1000 and np.all(np.hypot(gx, gy) < 0.3)
+    assert (sc.devices_m[:, 0] >= -200 - 1e-9).all() and (sc.devices_m[:, 1] <= 200 + 1e-9).all()   # in the area
+    # 8 clusters: counts per 25 m cell of the flat half vary far more than Poisson counts (variance = mean)
+    def dispersion(s):
+        counts = np.histogram2d(*s.devices_m.T, bins=(8, 16), range=((-200, 0), (-200, 200)))[0]
+        return counts.var() / counts.mean()
+
+    assert dispersion(uniform) < 2.0 < 5.0 < dispersion(sc)
+    assert np.array_equal(build_site(dem, clusters=8, **kw).devices_m, sc.devices_m)
+    with pytest.raises(ValidationError, match="--random-devices"):
+        build_site(dem, home=kw["home"], devices=tmp_path / "none.csv", area=area, clusters=8)

@@ -31,6 +31,8 @@ import numpy as np
 from .core._errors import ValidationError
 from .core._georef import LocalFrame
 from .core._jsonio import read_json
+from .core._large import clustered_points
+from .core._limits import MAX_DEVICES
 from .core._optional import OptionalModule
 from .core._params import RadioParams, UAVParams
 from .core._physics import maximum_range_speed
@@ -355,9 +357,11 @@ def build_site(dem, *, home, devices=None, area=None, n_hover_points: int = 20, 
                hover_min_m: float = DEFAULT_HOVER_MIN_M, ceiling_m: float = DEFAULT_CEILING_M,
                antenna_height_m: float = 0.0, max_slope: float = DEFAULT_MAX_SLOPE,
                vertical_datum: str | None = None, name: str | None = None,
-               max_cells: int = MAX_WINDOW_CELLS) -> Scenario:
+               max_cells: int = MAX_WINDOW_CELLS, clusters: int | None = None) -> Scenario:
     """The scenario of a site (module docstring).  ``home``: (lat, lon) in degrees, the local frame's origin;
-    ``devices``: a devices file, or ``random_devices`` N drawn from ``seed``; ``area``: a GeoJSON Polygon file."""
+    ``devices``: a devices file, or ``random_devices`` N drawn from ``seed`` (uniform, or in ``clusters``
+    clusters of the city-size scenarios' kind, ``core._large.clustered_points``); ``area``: a GeoJSON Polygon
+    file."""
     lat0, lon0 = home
     _check_lat_lon(lat0, lon0, "home")
     m = check_int(n_hover_points, "n_hover_points", lo=1, hi=10_000)
@@ -369,6 +373,9 @@ def build_site(dem, *, home, devices=None, area=None, n_hover_points: int = 20, 
         raise ValidationError("A site needs either a devices file or a number of random devices (not both).")
     if random_devices is not None and area is None:
         raise ValidationError("Random devices need an area polygon (--area) to be drawn in.")
+    if clusters is not None and random_devices is None:
+        raise ValidationError("Clusters are a layout of random devices: give --random-devices N with --clusters.",
+                              field="clusters")
     crs, _ = dem_crs(dem)
     frame = LocalFrame(crs, (0.0, 0.0))
     e_home, n_home = (float(v) for v in frame.to_projected(lat0, lon0))
@@ -429,9 +436,20 @@ def build_site(dem, *, home, devices=None, area=None, n_hover_points: int = 20, 
                                       f"{' ...' if out.size > 10 else ''}.")
         devices_xy = dev_en - [e_home, n_home]
     else:
-        n_random = check_int(random_devices, "random_devices", lo=1, hi=1_000_000)
-        devices_xy = _random_devices(terrain, poly - [e_home, n_home], n_random, max_slope,
-                                     np.random.default_rng(check_int(seed, "seed", lo=0)))
+        n_random = check_int(random_devices, "random_devices", lo=1, hi=MAX_DEVICES)
+        rng = np.random.default_rng(check_int(seed, "seed", lo=0))
+        local_poly = poly - [e_home, n_home]
+        if clusters is None:
+            devices_xy = _random_devices(terrain, local_poly, n_random, max_slope, rng)
+        else:
+            n_clusters = check_int(clusters, "clusters", lo=1, hi=n_random)
+            centres = _random_devices(terrain, local_poly, n_clusters, max_slope, rng)
+
+            def flat_inside(p):
+                gx, gy = terrain.gradient(p[:, 0], p[:, 1])
+                return _inside(local_poly, p) & (np.hypot(gx, gy) < max_slope)
+
+            devices_xy = clustered_points(centres, n_random, rng, flat_inside, what="random devices")
     radio = RadioParams()
     if dev is not None:
         data_mbit = _uniform(dev["data_mbit"], "data_mbit", devices)

@@ -26,6 +26,9 @@ def register(sub) -> None:
                         "coverage radius, clipped to the DEM)")
     p.add_argument("-M", "--hover-points", type=int, default=20, help="number of hover points M (default %(default)s)")
     p.add_argument("--seed", type=int, default=0, help="seed of --random-devices (default %(default)s)")
+    p.add_argument("--clusters", type=int, metavar="C", default=None,
+                   help="with --random-devices: C clusters of varying size and spread, centres on the flat ground, "
+                        "as 'scenario large' (docs/scale.md; default: none, uniform)")
     p.add_argument("--coverage-radius", type=float, default=DEFAULT_HOVER_MAX_M,
                    help="coverage radius d_max and top of the hover band above ground, m (default %(default)s)")
     p.add_argument("--hover-min", type=float, default=DEFAULT_HOVER_MIN_M,
@@ -42,7 +45,8 @@ def register(sub) -> None:
     p.set_defaults(handler=_site, flags={"n_hover_points": "-M", "coverage_radius_m": "--coverage-radius",
                                          "hover_min_m": "--hover-min", "ceiling_m": "--ceiling",
                                          "antenna_height_m": "--antenna-height", "max_slope": "--max-slope",
-                                         "random_devices": "--random-devices", "seed": "--seed"})
+                                         "random_devices": "--random-devices", "seed": "--seed",
+                                         "clusters": "--clusters"})
 
 
 def _site(args) -> int:
@@ -52,7 +56,7 @@ def _site(args) -> int:
                     n_hover_points=args.hover_points, random_devices=args.random_devices, seed=args.seed,
                     coverage_radius_m=args.coverage_radius, hover_min_m=args.hover_min, ceiling_m=args.ceiling,
                     antenna_height_m=args.antenna_height, max_slope=args.max_slope,
-                    vertical_datum=args.vertical_datum, name=args.name)
+                    vertical_datum=args.vertical_datum, name=args.name, clusters=args.clusters)
     emit_json(sc.to_dict(), args.output)
     t = sc.terrain
     print(f"{sc.name}: {sc.n_devices} devices, M = {sc.n_hover_points}, area {sc.area_x_m[1] - sc.area_x_m[0]:.0f} x "

@@ -19,7 +19,7 @@ from ._limits import MAX_AREA_EXTENT_M, MAX_DEVICES, MAX_HOVER_POINTS
 from ._terrain import GaussianHills, Obstacle
 from ._validation import check_int, check_real
 
-__all__ = ["large_terrain", "large_devices", "LARGE_HILLS", "PAPER_AREA_M", "PAPER_HILL_HEIGHT_M",
+__all__ = ["large_terrain", "large_devices", "clustered_points", "LARGE_HILLS", "PAPER_AREA_M", "PAPER_HILL_HEIGHT_M",
            "PAPER_HILL_SPREAD_M", "CLUSTER_SIZE_SIGMA", "CLUSTER_SPREAD_M", "MIN_LARGE_AREA_M",
            "check_large_args", "LARGE_DEFAULTS"]
 
@@ -74,20 +74,35 @@ def large_devices(terrain: GaussianHills, area_m: float, n_devices: int, n_clust
 
     centres = draw_devices(terrain, (0.0, area_m), (0.0, area_m), n_clusters, rng,
                            free_ground_threshold_m=free_ground_threshold_m)
+
+    def free(p):
+        ok = ((p >= 0.0) & (p <= area_m)).all(1)
+        ok[ok] = terrain.height(p[ok, 0], p[ok, 1]) < free_ground_threshold_m
+        return ok
+
+    return clustered_points(centres, n_devices, rng, free, what="devices of the large scenario")
+
+
+def clustered_points(centres_m: np.ndarray, n_points: int, rng: np.random.Generator, accept, *,
+                     what: str = "devices") -> np.ndarray:
+    """(n_points, 2) positions in Gaussian clusters around ``centres_m`` (C, 2): sizes 1 + multinomial by
+    log-normal weights (``CLUSTER_SIZE_SIGMA``), spreads uniform in ``CLUSTER_SPREAD_M``.  ``accept(p)`` (k, 2) ->
+    (k,) bool says where a device may stand; one that may not is redrawn from its own cluster, so the result
+    depends on ``rng``'s state alone.  Used by ``Scenario.large`` and by a site's clustered random devices."""
+    centres = np.asarray(centres_m, dtype=float)
+    n_clusters = len(centres)
     weights = rng.lognormal(0.0, CLUSTER_SIZE_SIGMA, n_clusters)
-    sizes = 1 + rng.multinomial(n_devices - n_clusters, weights / weights.sum())
+    sizes = 1 + rng.multinomial(n_points - n_clusters, weights / weights.sum())
     spread = rng.uniform(*CLUSTER_SPREAD_M, n_clusters)
     owner = np.repeat(np.arange(n_clusters), sizes)
-    out = np.empty((n_devices, 2))
-    todo = np.arange(n_devices)
+    out = np.empty((n_points, 2))
+    todo = np.arange(n_points)
     for _ in range(_MAX_ROUNDS):
         if todo.size == 0:
             return out
         c = owner[todo]
         p = centres[c] + rng.standard_normal((todo.size, 2)) * spread[c, None]
-        ok = ((p >= 0.0) & (p <= area_m)).all(1)
-        ok[ok] = terrain.height(p[ok, 0], p[ok, 1]) < free_ground_threshold_m
+        ok = accept(p)
         out[todo[ok]] = p[ok]
         todo = todo[~ok]
-    raise ValidationError(f"{todo.size} devices of the large scenario found no free ground near their cluster.")
-
+    raise ValidationError(f"{todo.size} {what} found no free ground near their cluster.")
