@@ -4,7 +4,7 @@ per-segment waypoints, and the pipeline's choice of path."""
 import numpy as np
 import pytest
 from wpcn_opt.heuristics.upaop import certify_coverage, coverage_dual_bound, greedy_disc_cover, solve_hover
-from wpcn_opt.heuristics.uttop import segment_chunks, segment_waypoints
+from wpcn_opt.heuristics.uttop import RouteNotFound, segment_chunks, segment_waypoints
 
 from wpcn_opt import Scenario
 from wpcn_opt.core import evaluate_hover, segment_clearance_m
@@ -203,3 +203,29 @@ def test_bound_command_takes_the_lp_dual_at_city_size(small_large, tmp_path):
     cert = json.loads((tmp_path / "c.json").read_text())
     assert cert["method"] == "certificate" and cert["upper_bound"] == certify_coverage(small).upper_bound
     assert main(["bound", str(tmp_path / "p.json"), "--method", "lp-dual", "--step", "0.01", "-q"]) == 2
+
+
+def test_heights_above_ground_follow_a_ridge_higher_than_the_ceiling_band():
+    """On a DEM the ceiling is a height above the ground: a cone 160 m high under a 120 m band is crossed by
+    following its flanks, every piece clear of the ground and under the ceiling; a wall too steep for the band
+    is refused, not flown."""
+    from wpcn_opt.core import Plan
+    from wpcn_opt.core._constraints import ceiling_headroom_m
+    from wpcn_opt.core._raster import RasterTerrain
+
+    g = np.meshgrid(10.0 * np.arange(71), 10.0 * np.arange(71))
+    xy = np.array([[20.0, 350.0], [680.0, 350.0]])
+    for slope in (0.5, 1.0, 4.0):
+        t = RasterTerrain(np.maximum(0.0, 160.0 - slope * np.hypot(g[0] - 350.0, g[1] - 350.0)), 0.0, 0.0, 10.0, 10.0)
+        sc = Scenario(name="cone", devices_m=xy, n_hover_points=2, area_x_m=(10.0, 690.0), area_y_m=(10.0, 690.0),
+                      altitude_max_m=120.0, dem=t, altitude_reference="ground")
+        q = np.column_stack([xy, t.height(*xy.T) + 5.0])
+        if slope > 2:
+            with pytest.raises(RouteNotFound, match="above the ceiling"):
+                segment_waypoints(sc, q, 10, 0, 2)
+            continue
+        w, cl = segment_waypoints(sc, q, 10, 0, 2)
+        plan = Plan(scenario=sc, hover_points=q, charging_power_w=[3.0, 3.0], device_power_w=[1.0, 1.0], waypoints=w)
+        assert (cl >= sc.clearance_m).all() and plan.segment_clearance_m().min() >= sc.clearance_m
+        assert ceiling_headroom_m(plan).min() >= 0.0 and plan.constraint_report()["feasible"]
+        assert w[:, :, 2].max() > 160.0     # over the top, where no level cruise fits under 120 m above the foot

@@ -7,14 +7,18 @@ clears the terrain by ``clearance_m`` plus the sagitta allowance of the dense ch
 asks); otherwise the climb-cruise-descend route (``climb_cruise_descend``): a vertical climb above q_j, level
 flight at the least altitude clearing the ground under the line by the same margin plus
 ``DEFAULT_REPAIR_BUFFER_M``, a vertical descent onto q_{j+1}.  A segment whose cruise altitude lies above the
-ceiling raises ``RouteNotFound`` naming it.
+ceiling flies around the hill (``DETOUR_FACTORS``); with heights above ground (a DEM site), where the ceiling is a
+height above the ground below, it follows the ground instead (``_terrain_following``), and every piece's proven
+headroom under the ceiling is checked with its clearance.  A segment none of these fits raises ``RouteNotFound``
+naming it.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from wpcn_opt.core import CLEARANCE_CHECK_SPACING_M, sagitta_dip_m, segment_clearance_m
+from wpcn_opt.core import CLEARANCE_CHECK_SPACING_M, CLEARANCE_TOLERANCE_M, sagitta_dip_m, segment_clearance_m
+from wpcn_opt.core._constraints import piece_headroom_m
 from wpcn_opt.core._evaluate import leg_endpoints, leg_stations
 from wpcn_opt.core._waypoints import climb_cruise_descend, cruise_altitude_m, straight_waypoints
 
@@ -69,6 +73,25 @@ def segment_chunks(n_segments: int, size: int = SEGMENTS_PER_CHUNK) -> list[tupl
     return [(a, min(a + size, n_segments)) for a in range(0, n_segments, size)]
 
 
+def _lowest_ground(terrain, a, b, spacing_m: float) -> np.ndarray:
+    """The lowest terrain under the horizontal line ``a -> b``, sampled at most ``spacing_m`` apart (ends in)."""
+    n = max(2, int(np.ceil(float(np.hypot(*(b[:2] - a[:2]))) / spacing_m)) + 1)
+    xy = a[None, :2] + np.linspace(0.0, 1.0, n)[:, None] * (b[None, :2] - a[None, :2])
+    return float(terrain.height(xy[:, 0], xy[:, 1]).min())
+
+
+def _terrain_following(scenario, a, b, fractions, above_m: float, spacing_m: float) -> np.ndarray:
+    """(K, 3) waypoints over the line ``a -> b`` at ``fractions`` (first 0: straight above ``a``, last 1: above
+    ``b``), each at the bottom of its altitude band, then every piece that clears the ground by less than
+    ``above_m`` lifted whole by its shortfall (both its waypoints raised; raising only adds clearance to the
+    neighbouring pieces), so every piece clears by ``above_m``.  The ceiling is the caller's check."""
+    w = climb_cruise_descend(a, b, 0.0, fractions)[0]
+    w[:, 2] = scenario.waypoint_z_bounds_m(w[:, 0], w[:, 1])[0]
+    short = np.maximum(above_m - segment_clearance_m(scenario.terrain, w[:-1], w[1:], spacing_m), 0.0)
+    w[:, 2] += np.maximum(np.concatenate([[0.0], short]), np.concatenate([short, [0.0]]))
+    return w
+
+
 def _leg_name(leg: int, q, takeoff_m, sortie_sizes) -> str:
     """``hover point i -> j`` (home for the take-off point) of one leg, as an error message names it."""
     m = len(q)
@@ -94,8 +117,14 @@ def segment_waypoints(scenario, hover_points, K: int, start: int, stop: int,
     need = scenario.clearance_m + dip
 
     def clearance(a, b, w):
+        """Each piece's clearance; on heights above ground also less its shortfall under the ceiling (proven
+        headroom below zero counts as a collision, so the ceiling is repaired and checked like the ground)."""
         nodes = np.concatenate([a[:, None], w, b[:, None]], axis=1)
-        return segment_clearance_m(terrain, nodes[:, :-1], nodes[:, 1:], spacing_m)
+        c = segment_clearance_m(terrain, nodes[:, :-1], nodes[:, 1:], spacing_m)
+        if scenario.above_ground:
+            room = piece_headroom_m(scenario, nodes[:, :-1], nodes[:, 1:], spacing_m)
+            c = np.where(room < -CLEARANCE_TOLERANCE_M, np.minimum(c, room), c)
+        return c
 
     def band(w):
         """Waypoints into the altitude band (C7): a leg from the take-off point starts below Zmin."""
@@ -115,9 +144,18 @@ def segment_waypoints(scenario, hover_points, K: int, start: int, stop: int,
     if bad.size and K >= 2:
         z = cruise_altitude_m(terrain, a[bad], b[bad], above_m=need + DEFAULT_REPAIR_BUFFER_M, spacing_m=spacing_m)
         frac = np.concatenate([[0.0], np.linspace(0.0, 1.0, K)[1:-1], [1.0]]) if K > 2 else np.array([0.0, 1.0])
-        ok = z <= zmax + 1e-9
+        if scenario.above_ground:   # the ceiling is a height above the ground: the cruise over the lowest ground
+            low = np.array([_lowest_ground(terrain, a[i], b[i], spacing_m) for i in bad])
+            ok = z - low <= zmax + 1e-9
+        else:
+            ok = z <= zmax + 1e-9
         w[bad[ok]] = climb_cruise_descend(a[bad[ok]], b[bad[ok]], z[ok], frac)
-        for i in np.flatnonzero(~ok):  # a hill above the ceiling across the line: fly around it
+        for i in np.flatnonzero(~ok):
+            if scenario.above_ground:   # more relief under the line than the band: follow the ground
+                w[bad[i]] = _terrain_following(scenario, a[bad[i]], b[bad[i]], frac, need + DEFAULT_REPAIR_BUFFER_M,
+                                               spacing_m)
+                continue
+            # a hill above the ceiling across the line: fly around it
             route = _detour(scenario, a[bad[i]], b[bad[i]], K, need + DEFAULT_REPAIR_BUFFER_M, spacing_m)
             if route is None:
                 s = int(j[bad[i]])
@@ -132,7 +170,9 @@ def segment_waypoints(scenario, hover_points, K: int, start: int, stop: int,
     worst = np.flatnonzero((cl < thr).any(axis=1))
     if worst.size:
         s = int(j[worst[0]])
+        what = "from the terrain (or, a negative figure, above the ceiling)" if scenario.above_ground else \
+            "from the terrain"
         raise RouteNotFound(f"No collision-free route found for segment {s}: it comes {float(cl[worst[0]].min()):.3g} "
-                            f"m from the terrain, below the clearance margin {scenario.clearance_m:g} m (K = {K}).",
+                            f"m {what}, below the clearance margin {scenario.clearance_m:g} m (K = {K}).",
                             segment=s, clearance_m=float(cl[worst[0]].min()))
     return w, cl.min(axis=1)

@@ -64,12 +64,18 @@ class _UpsideDown:
         return self.terrain.steepest_feature()
 
 
-def ceiling_headroom_m(plan, spacing_m: float = CLEARANCE_CHECK_SPACING_M):
-    """A proven lower bound of ``Zmax - (z - Ob)`` along each flown piece (heights above ground), m."""
-    a, b = plan.flown_segments()
+def piece_headroom_m(scenario, starts, ends, spacing_m: float = CLEARANCE_CHECK_SPACING_M):
+    """A proven lower bound of ``Zmax - (z - Ob)`` along each straight piece ``starts -> ends`` (..., 3), m
+    (heights above ground)."""
     flip = np.array([1.0, 1.0, -1.0])
-    return segment_clearance_m(_UpsideDown(plan.scenario.terrain, plan.scenario.altitude_max_m), a * flip, b * flip,
-                               spacing_m)
+    return segment_clearance_m(_UpsideDown(scenario.terrain, scenario.altitude_max_m), np.asarray(starts) * flip,
+                               np.asarray(ends) * flip, spacing_m)
+
+
+def ceiling_headroom_m(plan, spacing_m: float = CLEARANCE_CHECK_SPACING_M):
+    """``piece_headroom_m`` of each flown piece of ``plan``, m."""
+    a, b = plan.flown_segments()
+    return piece_headroom_m(plan.scenario, a, b, spacing_m)
 
 
 def hover_constraints(plan) -> dict:
