@@ -82,9 +82,9 @@ def register(sub) -> None:
     p.add_argument("--no-refine", action="store_true", help="skip the refinement stage")
     p.add_argument("--refine-hover", action="store_true", help="also move hover points in refine (f1 kept)")
     p.add_argument("--home", metavar="X,Y",
-                   help="home (take-off and landing point) of a paper scenario, local metres; the mission then "
-                        "flies from it and back, split into sorties that fit the battery (default: none, the "
-                        "paper's closed tour; a site scenario has its own home)")
+                   help="home (take-off and landing point) of a paper or city-size scenario, local metres; the "
+                        "mission then flies from it and back, split into sorties that fit the battery (default: "
+                        "none, the paper's closed tour; a site scenario has its own home)")
     p.add_argument("--battery-wh", type=float, default=None, metavar="WH",
                    help=f"battery energy, Wh (default: the scenario's, {BATTERY_WH.default:g} Wh unless set)")
     p.add_argument("--reserve", type=float, default=None, metavar="FRACTION",
