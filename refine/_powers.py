@@ -17,8 +17,12 @@ process).  Among the device powers that reach D*_j the program picks the least t
 
     minimise sum_i Pt_i   s.t.  (u ln2 / B) sum_{i in S_j} inv_pos(log(1 + c_ij Pt_i)) <= D*_j,  lb <= Pt <= ub
 
-with ``c_ij = |h_ij|^2 / sigma^2``, one stacked exponential-cone program across hover points, built on cvxpy
-Parameters (DPP: a re-solve with the same served-pair structure does not recompile) and solved by Clarabel.
+with ``c_ij = |h_ij|^2 / sigma^2``, one stacked exponential-cone program across hover points, solved by Clarabel.
+Up to ``DPP_MAX_PAIRS`` pairs it is built on cvxpy Parameters (DPP: a re-solve with the same served-pair structure
+does not recompile, which refine's hover part relies on); beyond, with the coefficients as constants, compiled
+afresh on every call: cvxpy's DPP compile carries a parameter tensor with a column per parameter entry for every
+row of the problem, so its cost grows as the square of the pairs (13 s of CPU for 2928 pairs at N = 30,000,
+M = 500, against 0.5 s with constants, solve included), while the constant program compiles in linear time.
 The charging power then follows in closed form, ``Pc_j = e (d_far + tau)^2 / (gamma D_j)`` clipped to its bounds.
 Every model quantity (``a_j``, ``b_j``, ``c_ij``, the data times, the SNR threshold, the closed form) comes from
 the core's model functions (``wpcn_opt.core._physics``).
@@ -48,7 +52,13 @@ from wpcn_opt.core import (
 from ._report import PartReport
 from ._status import CVXPY_STATUS, map_status
 
-__all__ = ["optimal_powers", "power_bounds", "PowerProgram"]
+__all__ = ["optimal_powers", "power_bounds", "PowerProgram", "DPP_MAX_PAIRS"]
+
+#: most device-hover pairs of a program built on cvxpy Parameters (DPP, cached per structure); larger programs
+#: take their coefficients as constants (module docstring).  Every program of the paper's scenarios (N <= 1000
+#: devices) stays parametric: N = 30,000, M = 180 has 940 pairs (1.7 s of CPU as DPP, 0.12 s as constants) and
+#: M = 500 2928 (13 s against 0.5 s)
+DPP_MAX_PAIRS = 1000
 
 #: relative slack below an uncovered pair's rate threshold kept by paper-mode upper bounds
 _UNCOVER_SLACK = 1e-9
@@ -98,28 +108,41 @@ def power_bounds(plan: Plan) -> dict:
 
 
 class PowerProgram:
-    """The stacked DPP program for one served-pair structure; ``solve`` only sets Parameter values."""
+    """The stacked program for one served-pair structure.  ``parametric`` (the default): built once on cvxpy
+    Parameters, so ``solve`` only sets their values (DPP); otherwise ``solve`` builds it with its coefficients
+    as constants (module docstring)."""
 
-    def __init__(self, pair_var, pair_hover, n_var, n_hover):
+    def __init__(self, pair_var, pair_hover, n_var, n_hover, *, parametric: bool = True):
         import cvxpy as cp
         import scipy.sparse as sp
 
         self.key = (pair_var.tobytes(), pair_hover.tobytes(), n_var, n_hover)
         e = pair_var.size
+        self.pair_var, self.parametric = pair_var, parametric
         self.p = cp.Variable(n_var)
-        self.c = cp.Parameter(e, nonneg=True)
-        self.rhs = cp.Parameter(n_hover)
-        self.lb = cp.Parameter(n_var)
-        self.ub = cp.Parameter(n_var)
-        incidence = sp.csr_matrix((np.ones(e), (pair_hover, np.arange(e))), shape=(n_hover, e))
-        times = cp.inv_pos(cp.log(1 + cp.multiply(self.c, self.p[pair_var])))
-        self.problem = cp.Problem(cp.Minimize(cp.sum(self.p)),
-                                  [incidence @ times <= self.rhs, self.p >= self.lb, self.p <= self.ub])
+        self.incidence = sp.csr_matrix((np.ones(e), (pair_hover, np.arange(e))), shape=(n_hover, e))
+        if parametric:
+            self.c = cp.Parameter(e, nonneg=True)
+            self.rhs = cp.Parameter(n_hover)
+            self.lb = cp.Parameter(n_var)
+            self.ub = cp.Parameter(n_var)
+            self.problem = self._problem(self.c, self.rhs, self.lb, self.ub)
+
+    def _problem(self, c, rhs, lb, ub):
+        """The program with coefficients ``c``, budgets ``rhs`` and bounds ``lb``, ``ub`` (Parameters or arrays)."""
+        import cvxpy as cp
+
+        times = cp.inv_pos(cp.log(1 + cp.multiply(c, self.p[self.pair_var])))
+        return cp.Problem(cp.Minimize(cp.sum(self.p)), [self.incidence @ times <= rhs, self.p >= lb, self.p <= ub])
 
     def solve(self, c, rhs, lb, ub, x0=None):
-        self.c.value, self.rhs.value, self.lb.value, self.ub.value = c, rhs, lb, ub
-        self.problem.solve(solver="CLARABEL")
-        return self.problem.status, self.p.value, self.problem.solver_stats
+        if self.parametric:
+            self.c.value, self.rhs.value, self.lb.value, self.ub.value = c, rhs, lb, ub
+            problem = self.problem
+        else:
+            problem = self._problem(c, rhs, lb, ub)
+        problem.solve(solver="CLARABEL")
+        return problem.status, self.p.value, problem.solver_stats
 
 
 _CACHE: dict = {}
@@ -127,6 +150,9 @@ _CACHE_SIZE = 16
 
 
 def _program(pair_var, pair_hover, n_var, n_hover) -> PowerProgram:
+    """The cached parametric program of this structure, or, beyond ``DPP_MAX_PAIRS`` pairs, a constant one."""
+    if pair_var.size > DPP_MAX_PAIRS:
+        return PowerProgram(pair_var, pair_hover, n_var, n_hover, parametric=False)
     key = (pair_var.tobytes(), pair_hover.tobytes(), n_var, n_hover)
     prog = _CACHE.get(key)
     if prog is None:

@@ -140,3 +140,22 @@ def test_optimal_input_is_kept_not_worsened(paper4):
     once, _ = optimal_powers(plan)
     twice, rep = optimal_powers(once)
     assert twice.objectives.f2 <= once.objectives.f2
+
+
+def test_constant_program_beyond_dpp_limit_gives_the_parametric_optimum(monkeypatch):
+    """Beyond ``DPP_MAX_PAIRS`` pairs the program is built with constant coefficients (linear-time compile) and
+    not cached; it reaches the parametric program's optimum."""
+    from wpcn_opt.heuristics.upaop import select, solve_hover
+    from wpcn_opt.refine import _powers
+
+    sc = Scenario.large(1000, 20, area_m=500, n_clusters=10, seed=0)
+    plan = select(solve_hover(sc, "greedy-disc", seed=0), "cwms")      # 162 devices' powers in the program
+    monkeypatch.setattr(_powers, "_CACHE", {})
+    parametric, rep = optimal_powers(plan)
+    assert rep.details["n_variables"] > 0 and rep.raw_status != "closed form" and len(_powers._CACHE) == 1
+    monkeypatch.setattr(_powers, "_CACHE", {})
+    monkeypatch.setattr(_powers, "DPP_MAX_PAIRS", 0)
+    constant, rep = optimal_powers(plan)
+    assert rep.outcome == "applied" and rep.status == "optimal" and _powers._CACHE == {}
+    assert constant.objectives.f2 == pytest.approx(parametric.objectives.f2, rel=1e-9)
+    assert np.allclose(constant.device_power_w, parametric.device_power_w, rtol=1e-6, atol=0.0)
