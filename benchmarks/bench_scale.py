@@ -6,19 +6,25 @@ N = 1000, 500 at N = 100,000), in three sweeps over N = 1000 .. 100,000:
 
 - ``density``: fixed density, L = 5000 sqrt(N / 100,000) m (4000 devices per km^2);
 - ``area``: fixed area, L = 5000 m;
-- ``hover``: N = 30,000 on 5000 m, M = 20 .. 500 alone.
+- ``hover``: N = 30,000 on 5000 m, M = 20 .. 1000 alone.
 
 Pipeline: ``run_pipeline(scenario, PipelineConfig(scale="large"))``, K = 10 waypoints per segment, the LP-dual
 coverage bound (``coverage_dual_bound``, grid dual point and components' exact linear programs: the integer
 programs of ``certify_coverage`` do not scale), refine's power program and FCL verification.  Each point runs in
 a fresh Python process (one BLAS thread); ``peak_mb`` is that process's peak resident memory (``ru_maxrss``,
-libraries included).  Exponents: per stage a least-squares fit ``log t = c + a log N + b log M`` over every point.
+libraries included).  The stages of ``REPEATED_STAGES`` (each a second or so) are timed as the best of
+``STAGE_REPEATS`` runs on the same input in that process (the pipeline's own run and repeats, each with the caches
+the pipeline's run met: refine's power programs and verification mesh cleared before refine, the mesh kept for
+verify), so one descheduling on a loaded machine does not set a point; the first run alone pays one-time imports
+(cvxpy).  Exponents: per stage a least-squares fit ``log t = c + a log N + b log M`` over every point; local
+growth: the least-squares log-log slope over each sweep's last ``LOCAL_POINTS`` points.
 Paper scenario 4 (seed 0) runs end to end, coverage bound included, on the paper path (today's default) and on
 the large path, in the same run.
 
 Results: benchmarks/results/scale.{json,md,png}.
 
-Run:  nice python benchmarks/bench_scale.py           (--quick: N up to 10,000)
+Run:  nice python benchmarks/bench_scale.py           (--quick: N up to 10,000; --sweeps hover --no-bound
+      --out DIR: the M sweep's stage times alone, written to DIR)
 """
 
 from __future__ import annotations
@@ -35,13 +41,19 @@ from pathlib import Path
 OUT = Path(__file__).parent / "results"
 SIZES = (1000, 3000, 10000, 30000, 100000)
 QUICK_SIZES = (1000, 3000, 10000)
-HOVER_SWEEP = (20, 60, 180, 500)
+HOVER_SWEEP = (20, 60, 180, 500, 1000)
+SWEEPS = ("density", "area", "hover")
 HOVER_SWEEP_N = 30000
 #: the smallest points also get the integer-program certificate (``certify_coverage``, each program limited to
 #: this many seconds): how far the LP-dual bound lies above the integer program's bound, and f1 below it
 CERTIFY_MAX_N = 1000
 CERTIFY_TIME_LIMIT_S = 60.0
 STAGES = ("hover", "coverage_bound", "order", "route", "refine", "verify")
+#: stages short enough to run again: timed as the best of ``STAGE_REPEATS`` runs in the point's process
+REPEATED_STAGES = ("order", "route", "refine", "verify")
+STAGE_REPEATS = 3
+#: points of each sweep's local growth fit (its largest ones)
+LOCAL_POINTS = 3
 #: targets of the task (docs/scale.md)
 TARGET_SECONDS = 600.0
 TARGET_PEAK_MB = 8000.0
@@ -55,15 +67,20 @@ import json, os, resource, sys, time
 from threadpoolctl import threadpool_limits
 from wpcn_opt import Scenario
 from wpcn_opt.pipeline import PipelineConfig, run_pipeline
+from bench_scale import repeat_stages
 spec = json.loads(sys.argv[1])
 if spec["kind"] == "paper-4":
     sc = Scenario.paper(4, seed=0)
 else:
     sc = Scenario.large(spec["N"], spec["M"], area_m=spec["L"], n_clusters=spec["clusters"], seed=0)
+cfg = PipelineConfig(scale=spec["scale"], coverage_bound=spec.get("bound", True))
 t = time.perf_counter()
 with threadpool_limits(1):
-    r = run_pipeline(sc, PipelineConfig(scale=spec["scale"]))
+    r = run_pipeline(sc, cfg)
 total = time.perf_counter() - t
+first = dict(r.stage_seconds)
+with threadpool_limits(1):
+    best = repeat_stages(sc, cfg, r, spec["repeats"], spec["stages"])
 o = r.plan.objectives
 cert = {}
 if spec.get("certify"):
@@ -72,11 +89,49 @@ if spec.get("certify"):
     c = certify_coverage(sc, time_limit_s=spec["certify"])
     cert = {"certify_upper_bound": c.upper_bound, "certify_best_feasible": c.best_feasible,
             "certify_optimal": c.optimal, "certify_seconds": time.perf_counter() - t}
-print(json.dumps({**spec, **cert, "stage_seconds": r.stage_seconds, "total_seconds": total, "f1": o.f1, "f2_s": o.f2,
+print(json.dumps({**spec, **cert, "stage_seconds": best, "first_stage_seconds": first, "total_seconds": total,
+                  "f1": o.f1, "f2_s": o.f2,
                   "f3_m": o.f3, "bound": r.coverage_bound, "verified": r.verified,
                   "min_clearance_m": r.verify_result.min_clearance_m,
                   "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}))
 """
+
+
+def repeat_stages(scenario, config, result, repeats: int, stages) -> dict:
+    """Stage seconds of ``result`` (a large-path ``run_pipeline`` of ``scenario`` under ``config``), those of
+    ``stages`` lowered to the best of ``repeats`` runs: the pipeline's own and ``repeats - 1`` more on the same
+    inputs, each with the caches the pipeline's run met (module docstring)."""
+    import time
+
+    from wpcn_opt.heuristics.upaop import select
+    from wpcn_opt.heuristics.uttop import segment_chunks
+    from wpcn_opt.refine import _powers, _verify, refine, verify
+
+    from wpcn_opt.core._tour import order_tour
+    from wpcn_opt.pipeline import _segment_work
+
+    hover_plan, routed = select(result.hover_result, config.selection), result.heuristic_plan
+    k = config.n_waypoints
+
+    def _refine():
+        _powers._CACHE.clear()
+        _verify._MESH_CACHE.clear()
+        refine(routed, powers=True, waypoints=False, hover=False, max_seconds=config.time_limit_s)
+
+    calls = {"order": lambda: order_tour(hover_plan.hover_points, config.order, time_limit_s=config.time_limit_s),
+             "route": lambda: [_segment_work(scenario, routed.hover_points, k, c)
+                               for c in segment_chunks(scenario.n_hover_points)],
+             "refine": _refine, "verify": lambda: verify(result.plan)}
+    out = dict(result.stage_seconds)
+    for stage in stages:
+        if stage not in out or (stage == "route" and k == 0) or (stage in ("refine", "verify") and
+                                                                   not getattr(config, stage)):
+            continue
+        for _ in range(repeats - 1):
+            t = time.perf_counter()
+            calls[stage]()
+            out[stage] = min(out[stage], time.perf_counter() - t)
+    return out
 
 
 def _m_of(n: int) -> int:
@@ -85,22 +140,24 @@ def _m_of(n: int) -> int:
     return int(round(20 * (n / 1000) ** (math.log(25) / math.log(100))))
 
 
-def _points(sizes) -> list[dict]:
+def _points(sizes, sweeps=SWEEPS, bound=True) -> list[dict]:
     pts = []
     for n in sizes:
         pts.append({"kind": "density", "N": n, "M": _m_of(n), "L": round(5000 * (n / 100_000) ** 0.5, 3),
                     "clusters": n // 100, "scale": "large",
-                    **({"certify": CERTIFY_TIME_LIMIT_S} if n <= CERTIFY_MAX_N else {})})
+                    **({"certify": CERTIFY_TIME_LIMIT_S} if n <= CERTIFY_MAX_N and bound else {})})
     for n in sizes:
         pts.append({"kind": "area", "N": n, "M": _m_of(n), "L": 5000.0, "clusters": n // 100, "scale": "large"})
     n = min(HOVER_SWEEP_N, max(sizes))
     for m in HOVER_SWEEP:
         pts.append({"kind": "hover", "N": n, "M": m, "L": 5000.0, "clusters": n // 100, "scale": "large"})
-    return pts
+    return [{**p, "bound": bound} for p in pts if p["kind"] in sweeps]
 
 
 def _run(spec: dict) -> dict:
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+           "PYTHONPATH": os.pathsep.join(filter(None, [str(Path(__file__).parent), os.environ.get("PYTHONPATH")]))}
+    spec = {"repeats": STAGE_REPEATS, "stages": REPEATED_STAGES, **spec}
     out = subprocess.run([sys.executable, "-c", _CHILD, json.dumps(spec)], capture_output=True, text=True, env=env,
                          check=False)
     if out.returncode != 0:
@@ -124,20 +181,25 @@ def _fit(rows) -> dict:
     return out
 
 
-def _local_slopes(rows) -> dict:
-    """Per sweep and stage: the log-log slope of the stage's seconds between the sweep's two largest points (in N
-    for ``density`` and ``area``, where M grows as N^0.7 too; in M for ``hover``)."""
-    import math
+def local_slope(x, t) -> float:
+    """The least-squares slope of log t against log x."""
+    import numpy as np
 
+    return float(np.polyfit(np.log(np.asarray(x, float)), np.log(np.asarray(t, float)), 1)[0])
+
+
+def _local_slopes(rows, n_points: int = LOCAL_POINTS) -> dict:
+    """Per sweep and stage: the least-squares log-log slope of the stage's seconds over the sweep's ``n_points``
+    largest points (in N for ``density`` and ``area``, where M grows as N^0.7 too; in M for ``hover``), so one
+    noisy point does not decide."""
     out = {}
     for kind, var in (("density", "N"), ("area", "N"), ("hover", "M")):
-        pts = sorted((r for r in rows if r["kind"] == kind and "error" not in r), key=lambda r: r[var])
+        pts = sorted((r for r in rows if r["kind"] == kind and "error" not in r), key=lambda r: r[var])[-n_points:]
         if len(pts) < 2:
             continue
-        a, b = pts[-2], pts[-1]
-        out[kind] = {"var": var, "from": a[var], "to": b[var], "slopes": {
-            st: math.log(b["stage_seconds"][st] / a["stage_seconds"][st]) / math.log(b[var] / a[var])
-            for st in STAGES if a["stage_seconds"].get(st, 0) > 0 and b["stage_seconds"].get(st, 0) > 0}}
+        out[kind] = {"var": var, "from": pts[0][var], "to": pts[-1][var], "points": len(pts), "slopes": {
+            st: local_slope([r[var] for r in pts], [r["stage_seconds"][st] for r in pts])
+            for st in STAGES if all(r["stage_seconds"].get(st, 0) > 0 for r in pts)}}
     return out
 
 
@@ -145,7 +207,11 @@ def _markdown(res: dict) -> str:
     lines = ["# City-size scaling of the large path", "",
              f"{res['date']} on {res['machine']} ({res['cores']} cores, Python {res['python']}); one BLAS thread "
              "per process, each point in a fresh process, run under `nice` beside other work (times are upper "
-             "figures).", "",
+             f"figures); load average {res.get('load', '?')} at the start.  "
+             f"{', '.join(res.get('repeated_stages', REPEATED_STAGES))}: the best of "
+             f"{res.get('stage_repeats', STAGE_REPEATS)} runs in the point's process (the pipeline's own and "
+             "repeats on the same input; the first alone pays one-time imports); hover and coverage_bound: the "
+             "pipeline's one run.", "",
              "Scenario `Scenario.large(N, M, area_m=L, n_clusters=N // 100, seed=0)`, M = 20 (N / 1000)^0.699; "
              "pipeline `PipelineConfig(scale=\"large\")`, K = 10; bound: the LP-dual bound of "
              "`coverage_dual_bound` (the grid's dual point, and each component of the device graph small enough by its "
@@ -158,10 +224,11 @@ def _markdown(res: dict) -> str:
             lines.append(f"| {r['kind']} | {r['N']} | {r['M']} | {r['L']:g} | error: {r['error']} |")
             continue
         s = r["stage_seconds"]
+        ratio = f"{r['f1'] / r['bound']:.3f}" if r["bound"] else ""
         lines.append("| " + " | ".join([r["kind"], str(r["N"]), str(r["M"]), f"{r['L']:g}",
                                         *[f"{s.get(k, 0):.2f}" for k in STAGES], f"{r['total_seconds']:.1f}",
-                                        f"{r['peak_mb']:.0f}", f"{r['f1']:g}", str(r["bound"]),
-                                        f"{r['f1'] / r['bound']:.3f}", str(r["verified"])]) + " |")
+                                        f"{r['peak_mb']:.0f}", f"{r['f1']:g}", str(r["bound"]), ratio,
+                                        str(r["verified"])]) + " |")
     cal = [r for r in res["points"] if "certify_upper_bound" in r]
     if cal:
         lines += ["", "## The LP-dual bound against the integer-program certificate", "",
@@ -175,10 +242,10 @@ def _markdown(res: dict) -> str:
               "| stage | a (N) | b (M) |", "|---|---:|---:|"]
     for stage, e in res["exponents"].items():
         lines.append(f"| {stage} | {e['N']:.2f} | {e['M']:.2f} |")
-    lines += ["", "## Local growth (log-log slope between each sweep's two largest points)", "",
+    lines += ["", "## Local growth (least-squares log-log slope over each sweep's largest points)", "",
               "| sweep | between | " + " | ".join(STAGES) + " |", "|---|---|" + "---:|" * len(STAGES)]
     for kind, loc in res["local_slopes"].items():
-        lines.append(f"| {kind} | {loc['var']} = {loc['from']} .. {loc['to']} | "
+        lines.append(f"| {kind} | {loc.get('points', 2)} points, {loc['var']} = {loc['from']} .. {loc['to']} | "
                      + " | ".join(f"{loc['slopes'][st]:.2f}" if st in loc["slopes"] else "" for st in STAGES) + " |")
     lines += ["", "## Paper scenario 4 end to end (coverage bound included)", "",
               "| path | " + " | ".join(STAGES) + " | total s | f1 | bound | f1/bound |",
@@ -203,7 +270,7 @@ def _targets(res: dict) -> list[str]:
                    f"(target < {TARGET_SECONDS:.0f}): {'met' if big['total_seconds'] < TARGET_SECONDS else 'NOT met'}; "
                    f"peak {big['peak_mb']:.0f} MB (target < {TARGET_PEAK_MB:.0f}): "
                    f"{'met' if big['peak_mb'] < TARGET_PEAK_MB else 'NOT met'}; verified {big['verified']}")
-    worst = min((r["f1"] / r["bound"] for r in ok), default=None)
+    worst = min((r["f1"] / r["bound"] for r in ok if r["bound"]), default=None)
     if worst is not None:
         out.append(f"least f1/bound {worst:.3f} (target >= {TARGET_COVERAGE}): "
                    f"{'met' if worst >= TARGET_COVERAGE else 'NOT met'} against this bound")
@@ -245,7 +312,8 @@ def _plot(res: dict, path: Path) -> None:
     for kind in ("density", "area", "hover"):
         rows = [r for r in res["points"] if r["kind"] == kind and "error" not in r]
         x = [r["M"] if kind == "hover" else r["N"] for r in rows]
-        ax.semilogx(x, [r["f1"] / r["bound"] for r in rows], "o-", label=f"{kind} ({'M' if kind == 'hover' else 'N'})")
+        ax.semilogx(x, [r["f1"] / r["bound"] if r["bound"] else float("nan") for r in rows], "o-",
+                    label=f"{kind} ({'M' if kind == 'hover' else 'N'})")
     ax.axhline(TARGET_COVERAGE, color="grey", ls=":")
     ax.set_ylabel("f1 / LP-dual bound")
     ax.set_xlabel("N or M")
@@ -259,31 +327,38 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="N up to 10,000 only")
     ap.add_argument("--render", action="store_true", help="only redraw the report from results/scale.json")
+    ap.add_argument("--sweeps", nargs="+", choices=SWEEPS, default=list(SWEEPS),
+                    help="sweeps to run (default: all, and paper scenario 4)")
+    ap.add_argument("--no-bound", action="store_true", help="skip the coverage bound (stage times only)")
+    ap.add_argument("--out", type=Path, default=OUT, help="results folder (default: benchmarks/results)")
     args = ap.parse_args(argv)
     if args.render:
-        return _write(json.loads((OUT / "scale.json").read_text()))
+        return _write(json.loads((args.out / "scale.json").read_text()), args.out)
     sizes = QUICK_SIZES if args.quick else SIZES
     res = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "machine": platform.machine(),
-           "cores": os.cpu_count(), "python": platform.python_version(), "points": [], "paper4": []}
-    for scale in ("paper", "large"):
-        r = _run({"kind": "paper-4", "N": 1000, "M": 20, "L": 500.0, "clusters": 0, "scale": scale})
+           "cores": os.cpu_count(), "python": platform.python_version(), "load": round(os.getloadavg()[0], 1),
+           "repeated_stages": list(REPEATED_STAGES), "stage_repeats": STAGE_REPEATS, "points": [], "paper4": []}
+    for scale in ("paper", "large") if set(args.sweeps) == set(SWEEPS) else ():
+        # the paper path's stages differ (refine runs the waypoint NLP): its one end-to-end run alone
+        r = _run({"kind": "paper-4", "N": 1000, "M": 20, "L": 500.0, "clusters": 0, "scale": scale,
+                  **({"stages": []} if scale == "paper" else {})})
         res["paper4"].append(r)
         print(json.dumps(r), flush=True)
-    for spec in _points(sizes):
+    for spec in _points(sizes, args.sweeps, bound=not args.no_bound):
         r = _run(spec)
         res["points"].append(r)
         print(json.dumps(r), flush=True)
-    return _write(res)
+    return _write(res, args.out)
 
 
-def _write(res: dict) -> int:
+def _write(res: dict, out: Path = OUT) -> int:
     res["exponents"] = _fit(res["points"])
     res["local_slopes"] = _local_slopes(res["points"])
     res["targets"] = _targets(res)
-    OUT.mkdir(exist_ok=True)
-    (OUT / "scale.json").write_text(json.dumps(res, indent=1) + "\n")
-    (OUT / "scale.md").write_text(_markdown(res))
-    _plot(res, OUT / "scale.png")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "scale.json").write_text(json.dumps(res, indent=1) + "\n")
+    (out / "scale.md").write_text(_markdown(res))
+    _plot(res, out / "scale.png")
     print(_markdown(res))
     return 0
 
