@@ -100,19 +100,22 @@ def test_lkh_orders_many_points_as_well_as_local_search():
     assert np.array_equal(order, tsp_tour(p)[0])
 
 
-def test_lkh_settings_scale_as_sqrt_m_and_match_the_default_tour():
-    """The sparse settings of ``lkh_parameters`` give (nearly) the tour of LKH-3's defaults on a full matrix,
-    with a trial count that grows as sqrt(M), not M."""
+def test_lkh_settings_are_fixed_and_match_the_default_tour():
+    """The sparse settings of ``lkh_parameters`` give (nearly) the tour of LKH-3's defaults on a full matrix, on
+    uniform and on clustered points, with the same trial count for every M (so the work grows as a trial's)."""
     import elkai
 
-    from wpcn_opt.core._tour import lkh_parameters
+    from wpcn_opt.core._tour import LKH_TRIALS, lkh_parameters
 
-    trials = [int(lkh_parameters(m).split("MAX_TRIALS = ")[1].split()[0]) for m in (100, 400)]
-    assert trials[1] == 2 * trials[0] and "POPMUSIC" in lkh_parameters(100)
-    p = np.random.default_rng(5).uniform(0, 3000, (150, 3))
-    d = np.sqrt(((p[:, None] - p[None]) ** 2).sum(-1))
-    default = elkai.DistanceMatrix(np.rint(d * 1000).astype(np.int64).tolist()).solve_tsp(runs=1)[:-1]
-    assert tour_length(p, tsp_tour(p)[0]) <= 1.01 * tour_length(p, default)
+    assert lkh_parameters(100) == lkh_parameters(400) and f"MAX_TRIALS = {LKH_TRIALS}\n" in lkh_parameters(100)
+    assert "POPMUSIC" in lkh_parameters(100)
+    rng = np.random.default_rng(5)
+    centres = rng.uniform(0, 3000, (8, 3))
+    clustered = centres[rng.integers(0, 8, 150)] + rng.normal(0, 60, (150, 3))
+    for p in (rng.uniform(0, 3000, (150, 3)), clustered):
+        d = np.sqrt(((p[:, None] - p[None]) ** 2).sum(-1))
+        default = elkai.DistanceMatrix(np.rint(d * 1000).astype(np.int64).tolist()).solve_tsp(runs=1)[:-1]
+        assert tour_length(p, tsp_tour(p)[0]) <= 1.01 * tour_length(p, default)
 
 
 def test_segment_waypoints_clear_the_terrain_and_chunks_agree(small_large):

@@ -15,8 +15,10 @@ in :func:`tsp_tour`).  Beyond ``TSP_EXACT_MAX`` hover points (city-size scenario
 from LKH-3 (Helsgaun's Lin-Kernighan heuristic, through the ``elkai`` package of the ``scale`` extra) on the
 coordinates in whole millimetres (``EUC_3D``, so no M x M matrix is built or passed), with a sparse POPMUSIC
 candidate set of ``LKH_MAX_CANDIDATES`` neighbours, a short subgradient ascent (``LKH_INITIAL_PERIOD``) and
-``LKH_TRIALS_PER_SQRT_M`` sqrt(M) trials (``lkh_parameters``): not proven optimal, deterministic (LKH's fixed
-seed, a trial count rather than a time limit), so its work grows as about M^1.5 rather than LKH's default M^2+.
+``LKH_TRIALS`` trials whatever M (``lkh_parameters``): not proven optimal, deterministic (LKH's fixed seed, a
+trial count rather than a time limit).  A trial is a Lin-Kernighan pass over the whole tour, so its cost grows
+faster than M (about M^1.3, more on clustered points); with a trial count growing too (LKH-3's default M, or
+sqrt(M)) the ordering grew as M^2 or more, with a fixed count it grows as about M^1.3 (docs/scale.md).
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from ._validation import check_array, check_choice, check_real
 
 __all__ = ["order_tour", "order_mission", "tsp_tour", "tour_length", "straight_length_m", "ORDER_METHODS",
            "HELD_KARP_MAX", "TSP_EXACT_MAX", "LKH_RUNS",
-           "LKH_MAX_CANDIDATES", "LKH_INITIAL_PERIOD", "LKH_TRIALS_PER_SQRT_M", "lkh_parameters"]
+           "LKH_MAX_CANDIDATES", "LKH_INITIAL_PERIOD", "LKH_TRIALS", "LKH_DEFAULT_PARAMETERS", "lkh_parameters"]
 
 ORDER_METHODS = ("as-is", "tsp")
 #: largest M solved by Held-Karp (2^(M-1) (M-1) states); larger M goes to the integer program
@@ -43,30 +45,35 @@ LKH_RUNS = 1
 #: from the coordinates without the O(M^2) ascent over every pair
 LKH_MAX_CANDIDATES = 5
 #: subgradient ascent period (LKH-3's default is M / 2); on 500 random points in 5 km a period of 100 and
-#: 10 sqrt(M) trials gave the tour of the default settings (83.708 km) in 0.5 s against 2.1 s
+#: 10 sqrt(M) trials (the former trial count) gave the tour of the default settings (83.708 km) in 0.5 s against 2.1 s
 LKH_INITIAL_PERIOD = 100
-#: LKH-3 trials per run as a multiple of sqrt(M) (LKH-3's default is M trials): 1000 points, 10 sqrt(M) trials:
-#: 115.888 km in 3.3 s against 115.879 km in 11.6 s with the defaults
-LKH_TRIALS_PER_SQRT_M = 10
+#: LKH-3 trials per run, the same for every M (LKH-3's default is M trials; 10 sqrt(M) before, which grew as
+#: M^1.8-2.1 between 500 and 2000 points).  Measured by ``benchmarks/bench_scale.py --tour`` (results/scale_tour.md,
+#: CPU seconds on loaded cores): on clustered and uniform points 0.22-0.31 s at M = 500, 0.47-0.89 s at 1000,
+#: 2.0-2.6 s at 2000 (M^1.31-1.44 over M = 100 .. 2000), every tour within 0.72% of LKH-3's defaults
+LKH_TRIALS = 10
+#: LKH-3's own settings (trials M, full subgradient ascent, alpha-nearness candidates): the reference tour
+LKH_DEFAULT_PARAMETERS = "PROBLEM_FILE = :stdin:\nRUNS = 1\n"
 
 elkai = OptionalModule("elkai", extra="scale", purpose=f"Ordering more than {TSP_EXACT_MAX} hover points")
 
 
 def lkh_parameters(m: int) -> str:
-    """LKH-3's parameter text for ordering ``m`` points (module docstring)."""
-    trials = int(np.ceil(LKH_TRIALS_PER_SQRT_M * np.sqrt(m)))
+    """LKH-3's parameter text for ordering ``m`` points (module docstring): the same for every ``m``."""
     return (f"PROBLEM_FILE = :stdin:\nRUNS = {LKH_RUNS}\nCANDIDATE_SET_TYPE = POPMUSIC\n"
-            f"MAX_CANDIDATES = {LKH_MAX_CANDIDATES}\nINITIAL_PERIOD = {LKH_INITIAL_PERIOD}\nMAX_TRIALS = {trials}\n")
+            f"MAX_CANDIDATES = {LKH_MAX_CANDIDATES}\nINITIAL_PERIOD = {LKH_INITIAL_PERIOD}\n"
+            f"MAX_TRIALS = {LKH_TRIALS}\n")
 
 
-def _lkh_tour(p: np.ndarray) -> np.ndarray:
-    """LKH-3's closed tour through ``p`` (M, 2 or 3), as an index permutation."""
+def _lkh_tour(p: np.ndarray, parameters: str | None = None) -> np.ndarray:
+    """LKH-3's closed tour through ``p`` (M, 2 or 3), as an index permutation, under ``parameters`` (default
+    ``lkh_parameters``)."""
     mm = np.rint(p * 1000.0).astype(np.int64)
     kind = "EUC_3D" if p.shape[1] == 3 else "EUC_2D"
     problem = (f"TYPE : TSP\nDIMENSION : {len(p)}\nEDGE_WEIGHT_TYPE : {kind}\nNODE_COORD_SECTION\n"
                + "".join(f"{i + 1} " + " ".join(map(str, row)) + "\n" for i, row in enumerate(mm.tolist())))
     # the package's own binding (``elkai.DistanceMatrix`` passes a full matrix and LKH-3's default parameters)
-    tour = elkai.require()._elkai.solve_problem(lkh_parameters(len(p)), problem)
+    tour = elkai.require()._elkai.solve_problem(parameters or lkh_parameters(len(p)), problem)
     return np.asarray(tour, dtype=np.intp) - 1
 
 
