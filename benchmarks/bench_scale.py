@@ -23,8 +23,14 @@ the large path, in the same run.
 
 Results: benchmarks/results/scale.{json,md,png}.
 
+``--tour`` measures the ordering alone (``tsp_tour``, LKH-3 under ``lkh_parameters``) over M = 100 .. 2000
+(``TOUR_SWEEP``) on clustered points (M devices of ``Scenario.large(30000, ., area_m=5000, n_clusters=300, seed=s)``
+drawn at random, at their hover floor; seeds 0, 1, 2) and on uniform points in 5 km, 5-30 m high: CPU seconds
+(best of ``TOUR_REPEATS``, so the load of other processes counts less) and the tour length against LKH-3's own
+settings (``LKH_DEFAULT_PARAMETERS``); results/scale_tour.{json,md}.
+
 Run:  nice python benchmarks/bench_scale.py           (--quick: N up to 10,000; --sweeps hover --no-bound
-      --out DIR: the M sweep's stage times alone, written to DIR)
+      --out DIR: the M sweep's stage times alone, written to DIR; --tour: the ordering alone)
 """
 
 from __future__ import annotations
@@ -54,6 +60,10 @@ REPEATED_STAGES = ("order", "route", "refine", "verify")
 STAGE_REPEATS = 3
 #: points of each sweep's local growth fit (its largest ones)
 LOCAL_POINTS = 3
+#: the ordering sweep of ``--tour``: hover point counts, layouts' seeds (uniform: the first), runs per point
+TOUR_SWEEP = (100, 200, 500, 1000, 2000)
+TOUR_SEEDS = (0, 1, 2)
+TOUR_REPEATS = 3
 #: targets of the task (docs/scale.md)
 TARGET_SECONDS = 600.0
 TARGET_PEAK_MB = 8000.0
@@ -80,7 +90,7 @@ with threadpool_limits(1):
 total = time.perf_counter() - t
 first = dict(r.stage_seconds)
 with threadpool_limits(1):
-    best = repeat_stages(sc, cfg, r, spec["repeats"], spec["stages"])
+    best, cpu = repeat_stages(sc, cfg, r, spec["repeats"], spec["stages"])
 o = r.plan.objectives
 cert = {}
 if spec.get("certify"):
@@ -89,7 +99,8 @@ if spec.get("certify"):
     c = certify_coverage(sc, time_limit_s=spec["certify"])
     cert = {"certify_upper_bound": c.upper_bound, "certify_best_feasible": c.best_feasible,
             "certify_optimal": c.optimal, "certify_seconds": time.perf_counter() - t}
-print(json.dumps({**spec, **cert, "stage_seconds": best, "first_stage_seconds": first, "total_seconds": total,
+print(json.dumps({**spec, **cert, "stage_seconds": best, "first_stage_seconds": first, "stage_cpu_seconds": cpu,
+                  "total_seconds": total,
                   "f1": o.f1, "f2_s": o.f2,
                   "f3_m": o.f3, "bound": r.coverage_bound, "verified": r.verified,
                   "min_clearance_m": r.verify_result.min_clearance_m,
@@ -97,10 +108,11 @@ print(json.dumps({**spec, **cert, "stage_seconds": best, "first_stage_seconds": 
 """
 
 
-def repeat_stages(scenario, config, result, repeats: int, stages) -> dict:
-    """Stage seconds of ``result`` (a large-path ``run_pipeline`` of ``scenario`` under ``config``), those of
-    ``stages`` lowered to the best of ``repeats`` runs: the pipeline's own and ``repeats - 1`` more on the same
-    inputs, each with the caches the pipeline's run met (module docstring)."""
+def repeat_stages(scenario, config, result, repeats: int, stages) -> tuple[dict, dict]:
+    """(wall, cpu): stage seconds of ``result`` (a large-path ``run_pipeline`` of ``scenario`` under ``config``),
+    those of ``stages`` lowered to the best of ``repeats`` runs: the pipeline's own and ``repeats - 1`` more on the
+    same inputs, each with the caches the pipeline's run met (module docstring); and those stages' least CPU
+    seconds over the repeats (one thread, so equal to the wall time on an idle machine, and less moved by load)."""
     import time
 
     from wpcn_opt.heuristics.upaop import select
@@ -122,16 +134,17 @@ def repeat_stages(scenario, config, result, repeats: int, stages) -> dict:
              "route": lambda: [_segment_work(scenario, routed.hover_points, k, c)
                                for c in segment_chunks(scenario.n_hover_points)],
              "refine": _refine, "verify": lambda: verify(result.plan)}
-    out = dict(result.stage_seconds)
+    out, cpu = dict(result.stage_seconds), {}
     for stage in stages:
         if stage not in out or (stage == "route" and k == 0) or (stage in ("refine", "verify") and
                                                                    not getattr(config, stage)):
             continue
         for _ in range(repeats - 1):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             calls[stage]()
             out[stage] = min(out[stage], time.perf_counter() - t)
-    return out
+            cpu[stage] = min(cpu.get(stage, float("inf")), time.process_time() - c)
+    return out, cpu
 
 
 def _m_of(n: int) -> int:
@@ -188,18 +201,18 @@ def local_slope(x, t) -> float:
     return float(np.polyfit(np.log(np.asarray(x, float)), np.log(np.asarray(t, float)), 1)[0])
 
 
-def _local_slopes(rows, n_points: int = LOCAL_POINTS) -> dict:
+def _local_slopes(rows, n_points: int = LOCAL_POINTS, key: str = "stage_seconds") -> dict:
     """Per sweep and stage: the least-squares log-log slope of the stage's seconds over the sweep's ``n_points``
     largest points (in N for ``density`` and ``area``, where M grows as N^0.7 too; in M for ``hover``), so one
-    noisy point does not decide."""
+    noisy point does not decide.  ``key``: ``stage_seconds`` (wall) or ``stage_cpu_seconds``."""
     out = {}
     for kind, var in (("density", "N"), ("area", "N"), ("hover", "M")):
         pts = sorted((r for r in rows if r["kind"] == kind and "error" not in r), key=lambda r: r[var])[-n_points:]
         if len(pts) < 2:
             continue
         out[kind] = {"var": var, "from": pts[0][var], "to": pts[-1][var], "points": len(pts), "slopes": {
-            st: local_slope([r[var] for r in pts], [r["stage_seconds"][st] for r in pts])
-            for st in STAGES if all(r["stage_seconds"].get(st, 0) > 0 for r in pts)}}
+            st: local_slope([r[var] for r in pts], [r[key][st] for r in pts])
+            for st in STAGES if all(r.get(key, {}).get(st, 0) > 0 for r in pts)}}
     return out
 
 
@@ -242,11 +255,13 @@ def _markdown(res: dict) -> str:
               "| stage | a (N) | b (M) |", "|---|---:|---:|"]
     for stage, e in res["exponents"].items():
         lines.append(f"| {stage} | {e['N']:.2f} | {e['M']:.2f} |")
-    lines += ["", "## Local growth (least-squares log-log slope over each sweep's largest points)", "",
-              "| sweep | between | " + " | ".join(STAGES) + " |", "|---|---|" + "---:|" * len(STAGES)]
-    for kind, loc in res["local_slopes"].items():
-        lines.append(f"| {kind} | {loc.get('points', 2)} points, {loc['var']} = {loc['from']} .. {loc['to']} | "
-                     + " | ".join(f"{loc['slopes'][st]:.2f}" if st in loc["slopes"] else "" for st in STAGES) + " |")
+    for key, title in (("local_slopes", "seconds"), ("local_cpu_slopes", "CPU seconds of the repeats")):
+        lines += ["", f"## Local growth in {title} (least-squares log-log slope over each sweep's largest points)",
+                  "", "| sweep | between | " + " | ".join(STAGES) + " |", "|---|---|" + "---:|" * len(STAGES)]
+        for kind, loc in res.get(key, {}).items():
+            lines.append(f"| {kind} | {loc.get('points', 2)} points, {loc['var']} = {loc['from']} .. {loc['to']} | "
+                         + " | ".join(f"{loc['slopes'][st]:.2f}" if st in loc["slopes"] else "" for st in STAGES)
+                         + " |")
     lines += ["", "## Paper scenario 4 end to end (coverage bound included)", "",
               "| path | " + " | ".join(STAGES) + " | total s | f1 | bound | f1/bound |",
               "|---|" + "---:|" * (len(STAGES) + 4)]
@@ -323,6 +338,74 @@ def _plot(res: dict, path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
+def _tour_layout(layout: str, seed: int, m: int):
+    """(m, 3) points of the ordering sweep (module docstring)."""
+    import numpy as np
+
+    from wpcn_opt import Scenario
+
+    rng = np.random.default_rng([seed, m])
+    if layout == "uniform":
+        return np.column_stack([rng.uniform(0, 5000, (m, 2)), rng.uniform(5, 30, m)])
+    sc = Scenario.large(30000, m, area_m=5000, n_clusters=300, seed=seed)
+    xy = sc.devices_m[rng.choice(sc.n_devices, m, replace=False)]
+    return np.column_stack([xy, sc.hover_z_bounds_m(xy[:, 0], xy[:, 1])[0]])
+
+
+def _tour_sweep(out: Path) -> int:
+    """The ordering sweep of ``--tour`` (module docstring)."""
+    from threadpoolctl import threadpool_limits
+
+    from wpcn_opt.core._tour import LKH_DEFAULT_PARAMETERS, _lkh_tour, lkh_parameters, tour_length, tsp_tour
+
+    rows = []
+    with threadpool_limits(1):
+        for layout, seeds in (("clustered", TOUR_SEEDS), ("uniform", TOUR_SEEDS[:1])):
+            for seed in seeds:
+                for m in TOUR_SWEEP:
+                    p = _tour_layout(layout, seed, m)
+                    cpu = wall = float("inf")
+                    for _ in range(TOUR_REPEATS):
+                        c, w = time.process_time(), time.perf_counter()
+                        order = tsp_tour(p)[0]
+                        cpu, wall = min(cpu, time.process_time() - c), min(wall, time.perf_counter() - w)
+                    c = time.process_time()
+                    ref = tour_length(p, _lkh_tour(p, LKH_DEFAULT_PARAMETERS))
+                    row = {"layout": layout, "seed": seed, "M": m, "cpu_s": cpu, "wall_s": wall,
+                           "length_m": tour_length(p, order), "reference_m": ref,
+                           "reference_cpu_s": time.process_time() - c}
+                    rows.append(row)
+                    print(json.dumps(row), flush=True)
+    res = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "load": round(os.getloadavg()[0], 1),
+           "parameters": lkh_parameters(TOUR_SWEEP[-1]), "rows": rows}
+    lines = ["# LKH-3 ordering alone: time and tour length over M", "",
+             f"{res['date']}, load average {res['load']} at the start (2 shared cores); CPU seconds of "
+             f"`tsp_tour`, best of {TOUR_REPEATS}; reference: LKH-3's own settings "
+             "(`LKH_DEFAULT_PARAMETERS`).  Settings (`lkh_parameters`):", "", "```",
+             res["parameters"].strip(), "```", "",
+             "| layout | seed | M | CPU s | wall s | length m | reference m | length / reference | reference CPU s |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        lines.append(f"| {r['layout']} | {r['seed']} | {r['M']} | {r['cpu_s']:.3f} | {r['wall_s']:.3f} | "
+                     f"{r['length_m']:.1f} | {r['reference_m']:.1f} | {r['length_m'] / r['reference_m']:.5f} | "
+                     f"{r['reference_cpu_s']:.2f} |")
+    lines += ["", "| layout | seed | slope over every M | slope over the last three | worst length / reference |",
+              "|---|---:|---:|---:|---:|"]
+    for key in dict.fromkeys((r["layout"], r["seed"]) for r in rows):
+        pts = [r for r in rows if (r["layout"], r["seed"]) == key]
+        ms, cpu = [r["M"] for r in pts], [r["cpu_s"] for r in pts]
+        res.setdefault("slopes", []).append({"layout": key[0], "seed": key[1], "all": local_slope(ms, cpu),
+                                             "last3": local_slope(ms[-3:], cpu[-3:])})
+        worst = max(r["length_m"] / r["reference_m"] for r in pts)
+        lines.append(f"| {key[0]} | {key[1]} | {local_slope(ms, cpu):.2f} | {local_slope(ms[-3:], cpu[-3:]):.2f} | "
+                     f"{worst:.5f} |")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "scale_tour.json").write_text(json.dumps(res, indent=1) + "\n")
+    (out / "scale_tour.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="N up to 10,000 only")
@@ -331,7 +414,10 @@ def main(argv=None) -> int:
                     help="sweeps to run (default: all, and paper scenario 4)")
     ap.add_argument("--no-bound", action="store_true", help="skip the coverage bound (stage times only)")
     ap.add_argument("--out", type=Path, default=OUT, help="results folder (default: benchmarks/results)")
+    ap.add_argument("--tour", action="store_true", help="only the ordering sweep (LKH-3 over M = 100 .. 2000)")
     args = ap.parse_args(argv)
+    if args.tour:
+        return _tour_sweep(args.out)
     if args.render:
         return _write(json.loads((args.out / "scale.json").read_text()), args.out)
     sizes = QUICK_SIZES if args.quick else SIZES
@@ -354,6 +440,7 @@ def main(argv=None) -> int:
 def _write(res: dict, out: Path = OUT) -> int:
     res["exponents"] = _fit(res["points"])
     res["local_slopes"] = _local_slopes(res["points"])
+    res["local_cpu_slopes"] = _local_slopes(res["points"], key="stage_cpu_seconds")
     res["targets"] = _targets(res)
     out.mkdir(parents=True, exist_ok=True)
     (out / "scale.json").write_text(json.dumps(res, indent=1) + "\n")
