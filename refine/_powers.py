@@ -20,9 +20,10 @@ process).  Among the device powers that reach D*_j the program picks the least t
 with ``c_ij = |h_ij|^2 / sigma^2``, one stacked exponential-cone program across hover points, solved by Clarabel.
 Up to ``DPP_MAX_PAIRS`` pairs it is built on cvxpy Parameters (DPP: a re-solve with the same served-pair structure
 does not recompile, which refine's hover part relies on); beyond, with the coefficients as constants, compiled
-afresh on every call: cvxpy's DPP compile carries a parameter tensor with a column per parameter entry for every
-row of the problem, so its cost grows as the square of the pairs (13 s of CPU for 2928 pairs at N = 30,000,
-M = 500, against 0.5 s with constants, solve included), while the constant program compiles in linear time.
+afresh on every call: cvxpy's DPP compile reshapes its problem-data tensor into a sparse matrix with a column per
+(variable, parameter entry) pair (its format_constraints step: 36 of 38 s in sparse products and conversions), so
+its cost grows as the square of the pairs (11.6 s of CPU for 2928 pairs at N = 30,000,
+M = 500, against 0.44 s with constants, solve included), while the constant program compiles in linear time.
 The charging power then follows in closed form, ``Pc_j = e (d_far + tau)^2 / (gamma D_j)`` clipped to its bounds.
 Every model quantity (``a_j``, ``b_j``, ``c_ij``, the data times, the SNR threshold, the closed form) comes from
 the core's model functions (``wpcn_opt.core._physics``).
@@ -55,9 +56,10 @@ from ._status import CVXPY_STATUS, map_status
 __all__ = ["optimal_powers", "power_bounds", "PowerProgram", "DPP_MAX_PAIRS"]
 
 #: most device-hover pairs of a program built on cvxpy Parameters (DPP, cached per structure); larger programs
-#: take their coefficients as constants (module docstring).  Every program of the paper's scenarios (N <= 1000
-#: devices) stays parametric: N = 30,000, M = 180 has 940 pairs (1.7 s of CPU as DPP, 0.12 s as constants) and
-#: M = 500 2928 (13 s against 0.5 s)
+#: take their coefficients as constants (module docstring).  A distinct-mode program of a paper scenario (N <= 1000
+#: devices, so at most 1000 pairs) stays parametric.  Measured on the large path's plans of N = 30,000 on 5 km
+#: (seed 0, loaded cores, CPU seconds, solve included): M = 180, 940 pairs: 0.38 s as DPP, 0.18 s as constants;
+#: M = 500, 2928 pairs: 11.6 s against 0.44 s, the same powers bit for bit
 DPP_MAX_PAIRS = 1000
 
 #: relative slack below an uncovered pair's rate threshold kept by paper-mode upper bounds
