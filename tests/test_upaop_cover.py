@@ -190,3 +190,30 @@ def test_no_plan_on_paper_scenario_1_exceeds_the_proven_bound(paper1):
     for alg in ("nsga2-kv+seed", "nsga2", "moda", "mssa", "kmeans", "us", "rs"):
         res = solve_hover(paper1, alg, pop_size=10, generations=5, seed=0)
         assert (-res.F[:, 0]).max() <= c.upper_bound, alg
+
+
+@pytest.mark.parametrize("block_bytes", [None, 64])
+def test_undominated_keeps_exactly_the_maximal_sets_of_a_brute_force(monkeypatch, block_bytes):
+    """``_undominated`` against the definition (a set not inside another, of equal sets the first), on random
+    sets over 70 devices (three 32-bit words); with a 64-byte block the bit table is built a word at a time and
+    the pairs are tested in chunks of 16.  The result may not depend on the first pass (its neighbour count)."""
+    from scipy import sparse
+    from wpcn_opt.heuristics.upaop import _cover
+
+    rng = np.random.default_rng(3)
+    dense = rng.random((120, 70)) < 0.08
+    eq, sub = np.arange(0, 112, 7), np.arange(5, 115, 11)
+    dense[eq] = dense[eq + 3]                            # equal sets
+    dense[sub] &= dense[sub + 1]                         # subsets
+    dense[2] = False                                     # an empty set is never kept
+    sets = [frozenset(np.flatnonzero(r)) for r in dense]
+    want = [c for c, s in enumerate(sets) if s and not any(
+        d != c and s <= t and (len(t) > len(s) or d < c) for d, t in enumerate(sets))]
+    if block_bytes is not None:
+        monkeypatch.setattr(_cover, "_BITSET_BLOCK_BYTES", block_bytes)
+    centres = rng.random((120, 2))
+    for near in (0, 3, 24):
+        monkeypatch.setattr(_cover, "_NEAR_CANDIDATES", near)
+        assert _cover._undominated(sparse.csr_matrix(dense), centres).tolist() == want
+    c, d = rng.integers(0, 120, (2, 500))
+    assert _cover._subsets(sparse.csr_matrix(dense), c, d).tolist() == [sets[i] <= sets[j] for i, j in zip(c, d)]

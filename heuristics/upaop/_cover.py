@@ -348,25 +348,58 @@ def disc_candidates(devices_m: np.ndarray, radius_m: float) -> np.ndarray:
 
 def _incidence(devices_m, centres_m, radius_m) -> sparse.csr_matrix:
     """(C, N) bool: device within ``radius_m`` (a scalar or one per centre) of each centre (horizontal)."""
+    from itertools import chain
+
     from scipy.spatial import cKDTree
 
     r = np.broadcast_to(np.asarray(radius_m, dtype=float), (len(centres_m),))
     tree = cKDTree(devices_m)
     lists = tree.query_ball_point(centres_m, r) if len(centres_m) else []
-    lengths = np.array([len(x) for x in lists], dtype=np.int64)
+    # flattened at C speed (one array per list cost a Python call each: 40,000 lists on a paper scenario)
+    lengths = np.fromiter(map(len, lists), dtype=np.int64, count=len(lists))
     rows = np.repeat(np.arange(len(centres_m)), lengths)
-    cols = np.concatenate([np.asarray(x, dtype=np.int64) for x in lists]) if len(lists) else np.zeros(0, int)
+    cols = np.fromiter(chain.from_iterable(lists), dtype=np.int64, count=int(lengths.sum()))
     return sparse.csr_matrix((np.ones(rows.size, dtype=bool), (rows, cols)), shape=(len(centres_m), len(devices_m)))
 
 
 #: nearest candidate centres each candidate is first compared with (a cheap pass before the exact one), count
 _NEAR_CANDIDATES = 24
+#: most bytes of one block of the device-set bit table of ``_undominated``, and of the rows it gathers at once
+#: (wider device sets are tested in blocks of device columns, long pair lists in chunks); a memory bound only
+_BITSET_BLOCK_BYTES = 32 * 2**20
+
+
+def _subsets(a: sparse.csr_matrix, c: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """(len(c),) bool: the device set of row ``c[k]`` of ``a`` is contained in that of row ``d[k]``.
+
+    The sets are bit tables of 32-bit words (a set's word is the sum of its distinct powers of two, exact in
+    float64), one block of device columns at a time, so a test costs a few word operations, not a merge of two
+    index lists."""
+    n_rows, n_cols = a.shape
+    n_words = max(1, -(-n_cols // 32))
+    per = max(1, min(n_words, _BITSET_BLOCK_BYTES // (4 * max(n_rows, 1))))
+    row = np.repeat(np.arange(n_rows), np.diff(a.indptr))
+    col = a.indices.astype(np.int64)
+    ok = np.ones(len(c), dtype=bool)
+    for w0 in range(0, n_words, per):
+        w1 = min(n_words, w0 + per)
+        sel = (col >= 32 * w0) & (col < 32 * w1)
+        cc = col[sel] - 32 * w0
+        bits = np.bincount(row[sel] * (w1 - w0) + (cc >> 5), weights=np.exp2(cc & 31),
+                           minlength=n_rows * (w1 - w0)).astype(np.uint32).reshape(n_rows, w1 - w0)
+        step = max(1, _BITSET_BLOCK_BYTES // (4 * (w1 - w0)))
+        for p0 in range(0, len(c), step):  # pairs in chunks: the gathered rows stay within the block size
+            cp, dp = c[p0:p0 + step], d[p0:p0 + step]
+            ok[p0:p0 + step] &= ~(bits[cp] & ~bits[dp]).any(axis=1)
+    return ok
 
 
 def _undominated(inc: sparse.csr_matrix, centres_m: np.ndarray) -> np.ndarray:
     """Indices of candidates whose device set is not contained in another candidate's (of equal sets, the first):
     removing the others never lowers the optimum of maximum coverage.  A first pass compares each candidate with
-    its ``_NEAR_CANDIDATES`` nearest centres (sparse row products), the exact pass all pairs of the survivors."""
+    its ``_NEAR_CANDIDATES`` nearest centres (``_subsets``), the exact pass all pairs of the survivors (domination
+    is a strict partial order, so the result does not depend on the first pass: every dominated candidate is
+    dominated by an undominated one, which survives it)."""
     from scipy.spatial import cKDTree
 
     a = sparse.csr_matrix(inc, dtype=np.int32)
@@ -374,19 +407,19 @@ def _undominated(inc: sparse.csr_matrix, centres_m: np.ndarray) -> np.ndarray:
     live = np.flatnonzero(size > 0)
     a, size, xy = a[live], size[live], np.asarray(centres_m)[live, :2]
 
-    def covers(c, d, common):
-        """d's set contains c's (strictly larger, or equal with a lower index)."""
-        return (common == size[c]) & (c != d) & ((size[d] > size[c]) | ((size[d] == size[c]) & (d < c)))
+    def larger(c, d):
+        """d may contain c's set and win: d != c, and d larger, or equal with a lower index."""
+        return (c != d) & ((size[d] > size[c]) | ((size[d] == size[c]) & (d < c)))
 
     k = min(_NEAR_CANDIDATES + 1, len(live))
     if k > 1:
         _, near = cKDTree(xy).query(xy, k=k)
+        c = np.repeat(np.arange(len(live)), k - 1)
+        d = near[:, 1:].ravel()
+        use = larger(c, d)  # only these pairs can dominate: the others need no subset test
+        c, d = c[use], d[use]
         dominated = np.zeros(len(live), dtype=bool)
-        rows = np.arange(len(live))
-        for j in range(1, k):  # a fixed number of sparse elementwise products
-            d = near[:, j]
-            common = np.asarray(a.multiply(a[d]).sum(axis=1)).ravel()
-            dominated |= covers(rows, d, common)
+        dominated[c[_subsets(a, c, d)]] = True
         survivors = np.flatnonzero(~dominated)
         a, size_all = a[survivors], size
         size = size_all[survivors]
@@ -394,7 +427,7 @@ def _undominated(inc: sparse.csr_matrix, centres_m: np.ndarray) -> np.ndarray:
     prod = (a @ a.T).tocoo()  # |S_c & S_d| for every pair of survivors sharing a device
     c, d = prod.row, prod.col
     dominated = np.zeros(len(live), dtype=bool)
-    dominated[c[covers(c, d, prod.data)]] = True
+    dominated[c[(prod.data == size[c]) & larger(c, d)]] = True
     return live[~dominated]
 
 
