@@ -129,6 +129,43 @@ def test_curvature_bound_of_one_hill_is_tight_over_the_plane():
     assert GaussianHills([]).curvature_bound(((0, 1), (0, 1))) == 0.0
 
 
+@pytest.mark.parametrize("seed,hills,blocks_at_once", [(0, 9, None), (2, 40, 1)])
+def test_box_curvature_bound_prunes_blocks_without_changing_the_maximum(monkeypatch, seed, hills, blocks_at_once):
+    """The block-pruned box bound is bit for bit the maximum of the pointwise sum over every node of the grid
+    (the sweep it replaces), on random hills and boxes, some narrower than a block or not a multiple of one;
+    with 40 equal hills, tested one block at a time, the maximum lies where several hills overlap, not in the
+    block of the largest bound, so a bound that prunes too much is caught."""
+    from wpcn_opt.core import _terrain
+
+    rng = _rng(40 + seed)
+    if hills == 9:
+        obstacles = [Obstacle(*rng.uniform(0, 500, 2), rng.uniform(5, 25), *rng.uniform(8, 60, 2)) for _ in range(9)]
+    else:
+        obstacles = [Obstacle(*rng.uniform(0, 500, 2), 10.0, 30.0, 30.0) for _ in range(hills)]
+    if blocks_at_once is not None:
+        monkeypatch.setattr(_terrain, "_CURVATURE_BLOCKS_AT_ONCE", blocks_at_once)
+    ter = GaussianHills(obstacles)
+    table = np.array(ter.key())
+    boxes = [((0.0, 500.0), (0.0, 500.0), 1.0), ((-3.0, 503.0), (-3.0, 503.0), 1.0),
+             tuple(np.sort(rng.uniform(0, 500, (2, 2)), axis=1)) + (0.7,), ((100.0, 107.0), (20.0, 300.0), 1.0)]
+    for (x0, x1), (y0, y1), step in (boxes if hills == 9 else [((0.0, 500.0), (0.0, 500.0), 2.0)]):
+        xs = np.arange(x0, x1 + step, step)
+        ys = np.arange(y0, y1 + step, step)
+        gx, gy = np.meshgrid(xs, ys)
+        sweep = float(_terrain._hill_hessian_sums(table, gx.ravel(), gy.ravel()).max())
+        lip = float((6.0 * table[:, 2] / table[:, 3:].min(1) ** 3).sum())
+        _terrain._box_curvature.cache_clear()
+        got = ter.curvature_bound(((x0, x1), (y0, y1)), step_m=step)
+        assert got == min(ter.curvature_bound(), sweep + lip * step / np.sqrt(2.0))
+        # what the pruning rests on: every block's bound is above every sum in the block
+        b = 8
+        bounds = _terrain._block_bounds(table, xs, ys, b).reshape(-(-xs.size // b), -(-ys.size // b))
+        sums = _terrain._hill_hessian_sums(table, gx.ravel(), gy.ravel()).reshape(ys.size, xs.size)
+        for i in range(0, xs.size, b):
+            for j in range(0, ys.size, b):
+                assert sums[j:j + b, i:i + b].max() <= bounds[i // b, j // b] * (1 + 1e-12)
+
+
 def test_sagitta_dip_bounds_what_the_terrain_hides_between_samples(paper1):
     ter = paper1.terrain
     kappa = ter.curvature_bound(((0.0, 500.0), (0.0, 500.0)))

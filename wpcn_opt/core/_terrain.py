@@ -324,6 +324,38 @@ def _hessian_factor(q):
 MAX_CURVATURE_NODES = 1_000_000
 #: grid nodes times hills evaluated at once (bounds the work arrays to about 100 MB)
 _CURVATURE_CHUNK = 2_000_000
+#: grid nodes per side of a block of the box curvature bound: each block's nodes are evaluated only when a bound
+#: of the pointwise sum over the block (each hill's factor at its least distance to the block) can reach the
+#: largest sum found so far
+_CURVATURE_BLOCK_NODES = 16
+#: blocks evaluated between two pruning tests
+_CURVATURE_BLOCKS_AT_ONCE = 16
+#: relative slack of that pruning test (the block bound is rounded like any float; this keeps it above every sum)
+_CURVATURE_PRUNE_RTOL = 1e-9
+
+
+def _hill_hessian_sums(table, x, y):
+    """(n,) sum over hills of ``max(2, |4 r^2 - 2|) h exp(-r^2) / min(sx, sy)^2`` at the points (x, y) (n,)."""
+    cx, cy, h, sx, sy = table.T
+    u, v, t = _hill_terms(np.exp, x[:, None], y[:, None], cx, cy, h, sx, sy)
+    r2 = u * u + v * v
+    return (np.maximum(2.0, np.abs(4.0 * r2 - 2.0)) * t / np.minimum(sx, sy) ** 2).sum(-1)
+
+
+def _block_bounds(table, xs, ys, b):
+    """(blocks,) an upper bound of ``_hill_hessian_sums`` over each block of ``b`` x ``b`` nodes of the grid
+    ``xs`` x ``ys`` (block ``i * ceil(ys.size / b) + j`` holds x nodes ``i b ..`` and y nodes ``j b ..``): each
+    hill's ``h sup_{q' >= q} phi(q') / min(sx, sy)^2``, q its least ``u^2 + v^2`` over the block's rectangle
+    (``phi`` falls on [0, 1], rises to q = 1.5, then falls: the sup is at q or at max(q, 1.5))."""
+    cx, cy, h, sx, sy = table.T
+    bx, by = np.arange(0, xs.size, b), np.arange(0, ys.size, b)
+    x_lo, x_hi = xs[bx], xs[np.minimum(bx + b, xs.size) - 1]
+    y_lo, y_hi = ys[by], ys[np.minimum(by + b, ys.size) - 1]
+    du = np.maximum(np.maximum(x_lo[:, None] - cx, cx - x_hi[:, None]), 0.0) / sx   # (blocks in x, hills)
+    dv = np.maximum(np.maximum(y_lo[:, None] - cy, cy - y_hi[:, None]), 0.0) / sy   # (blocks in y, hills)
+    q = du[:, None] ** 2 + dv[None] ** 2                                              # (bx, by, hills)
+    sup = np.maximum(_hessian_factor(q), _hessian_factor(np.maximum(q, 1.5)))
+    return (h * sup / np.minimum(sx, sy) ** 2).sum(-1).ravel()
 
 
 @lru_cache(maxsize=32)
@@ -334,13 +366,25 @@ def _box_curvature(key, area_x, area_y, step):
     xs = np.arange(area_x[0], area_x[1] + step, step)
     ys = np.arange(area_y[0], area_y[1] + step, step)
     smin = np.minimum(sx, sy)
-    rows = max(1, _CURVATURE_CHUNK // max(1, xs.size * len(table)))
+    # the maximum over the grid's nodes of the pointwise sum, evaluated block by block from the block with the
+    # largest bound down, until no remaining block's bound reaches the maximum found (the same nodes' sums as a
+    # sweep over every node, so the same maximum)
+    b = _CURVATURE_BLOCK_NODES
+    bx, by = np.arange(0, xs.size, b), np.arange(0, ys.size, b)
+    bound = _block_bounds(table, xs, ys, b)
+    order = np.argsort(-bound, kind="stable")
+    per = max(1, min(_CURVATURE_BLOCKS_AT_ONCE, _CURVATURE_CHUNK // max(1, b * b * len(table))))
     k = -np.inf
-    for r0 in range(0, ys.size, rows):
-        gx, gy = np.meshgrid(xs, ys[r0:r0 + rows])
-        u, v, t = _hill_terms(np.exp, gx[..., None], gy[..., None], cx, cy, h, sx, sy)
-        r2 = u * u + v * v
-        k = max(k, float((np.maximum(2.0, np.abs(4.0 * r2 - 2.0)) * t / smin**2).sum(-1).max()))
+    for s0 in range(0, order.size, per):
+        blocks = order[s0:s0 + per]
+        blocks = blocks[bound[blocks] * (1.0 + _CURVATURE_PRUNE_RTOL) >= k]
+        if blocks.size == 0:
+            break
+        node = np.arange(b)
+        gx, gy = np.broadcast_arrays(bx[blocks // by.size][:, None, None] + node[None, :, None],
+                                     by[blocks % by.size][:, None, None] + node[None, None, :])
+        inside = (gx < xs.size) & (gy < ys.size)
+        k = max(k, float(_hill_hessian_sums(table, xs[gx[inside]], ys[gy[inside]]).max()))
     # Lipschitz constant of the pointwise bound: each hill's term changes by at most
     # (h / smin^2) * max|d/dr [max(2, |4r^2-2|) e^{-r^2}]| / smin per m, and that derivative is below 6.
     lip = float((6.0 * h / smin**3).sum())
