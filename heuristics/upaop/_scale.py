@@ -38,7 +38,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import fftconvolve
 from scipy.spatial import cKDTree
 
 from wpcn_opt.core import Scenario, achievable_rate_bps, channel_gain
@@ -106,6 +105,8 @@ def _disc_kernel(radius_cells: float) -> np.ndarray:
 
 def _disc_sum(field: np.ndarray, kernel: np.ndarray) -> np.ndarray:
     """Sum of ``field`` over the disc ``kernel`` around every cell (same shape), as exact integers."""
+    from scipy.signal import fftconvolve  # here: scipy.signal costs every command that imports the stage ~0.3 s
+
     return np.rint(fftconvolve(field, kernel, mode="same"))
 
 

@@ -15,7 +15,6 @@ import math
 from types import SimpleNamespace
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from ._params import GRAVITY_MPS2, RadioParams, UAVParams
 from ._validation import check_choice, check_real
@@ -213,6 +212,8 @@ def hover_power_w(uav: UAVParams) -> float:
 
 def minimum_power_speed(uav: UAVParams) -> float:
     """The speed that minimises P(V) (10.21 m/s, 126.0 W with the default constants)."""
+    from scipy.optimize import minimize_scalar  # here: scipy.optimize costs ``import wpcn_opt`` about 0.5 s
+
     res = minimize_scalar(lambda v: float(propulsion_power_w(v, uav)), bounds=(0.0, 60.0), method="bounded",
                           options={"xatol": 1e-8})
     return float(res.x)
@@ -221,6 +222,8 @@ def minimum_power_speed(uav: UAVParams) -> float:
 def maximum_range_speed(uav: UAVParams) -> float:
     """The speed that minimises the energy per metre P(V) / V (about 18.3 m/s with the default constants): the
     cruise speed that flies a given route on the least energy."""
+    from scipy.optimize import minimize_scalar
+
     res = minimize_scalar(lambda v: float(propulsion_power_w(v, uav)) / v, bounds=(0.1, 60.0), method="bounded",
                           options={"xatol": 1e-8})
     return float(res.x)
