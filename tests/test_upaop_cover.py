@@ -195,8 +195,8 @@ def test_no_plan_on_paper_scenario_1_exceeds_the_proven_bound(paper1):
 @pytest.mark.parametrize("block_bytes", [None, 64])
 def test_undominated_keeps_exactly_the_maximal_sets_of_a_brute_force(monkeypatch, block_bytes):
     """``_undominated`` against the definition (a set not inside another, of equal sets the first), on random
-    sets over 70 devices (three 32-bit words); with a 64-byte block the bit table is built a word at a time and
-    the pairs are tested in chunks of 16.  The result may not depend on the first pass (its neighbour count)."""
+    sets over 70 devices (two 64-bit words); with 64-byte blocks the bit table is built a word at a time and
+    the pairs are tested in chunks of 8.  The result may not depend on the first pass (its neighbour count)."""
     from scipy import sparse
     from wpcn_opt.heuristics.upaop import _cover
 
@@ -211,6 +211,7 @@ def test_undominated_keeps_exactly_the_maximal_sets_of_a_brute_force(monkeypatch
         d != c and s <= t and (len(t) > len(s) or d < c) for d, t in enumerate(sets))]
     if block_bytes is not None:
         monkeypatch.setattr(_cover, "_BITSET_BLOCK_BYTES", block_bytes)
+        monkeypatch.setattr(_cover, "_BITSET_GATHER_BYTES", block_bytes)
     centres = rng.random((120, 2))
     for near in (0, 3, 24):
         monkeypatch.setattr(_cover, "_NEAR_CANDIDATES", near)

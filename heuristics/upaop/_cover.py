@@ -364,20 +364,22 @@ def _incidence(devices_m, centres_m, radius_m) -> sparse.csr_matrix:
 
 #: nearest candidate centres each candidate is first compared with (a cheap pass before the exact one), count
 _NEAR_CANDIDATES = 24
-#: most bytes of one block of the device-set bit table of ``_undominated``, and of the rows it gathers at once
-#: (wider device sets are tested in blocks of device columns, long pair lists in chunks); a memory bound only
+#: most bytes of one block of the device-set bit table of ``_undominated`` (wider device sets are tested in
+#: blocks of device columns); a memory bound only
 _BITSET_BLOCK_BYTES = 32 * 2**20
+#: most bytes of the table rows gathered at once for a chunk of pairs (small, so the work arrays stay in cache)
+_BITSET_GATHER_BYTES = 2**20
 
 
 def _subsets(a: sparse.csr_matrix, c: np.ndarray, d: np.ndarray) -> np.ndarray:
     """(len(c),) bool: the device set of row ``c[k]`` of ``a`` is contained in that of row ``d[k]``.
 
-    The sets are bit tables of 32-bit words (a set's word is the sum of its distinct powers of two, exact in
-    float64), one block of device columns at a time, so a test costs a few word operations, not a merge of two
-    index lists."""
+    The sets are bit tables (built as 32-bit words, each the sum of its distinct powers of two, exact in float64,
+    and tested as 64-bit words), one block of device columns at a time, so a test costs a few word operations,
+    not a merge of two index lists."""
     n_rows, n_cols = a.shape
-    n_words = max(1, -(-n_cols // 32))
-    per = max(1, min(n_words, _BITSET_BLOCK_BYTES // (4 * max(n_rows, 1))))
+    n_words = max(2, 2 * -(-n_cols // 64))  # 32-bit words, an even count: pairs of them are read as 64-bit words
+    per = max(2, min(n_words, _BITSET_BLOCK_BYTES // (4 * max(n_rows, 1))) // 2 * 2)
     row = np.repeat(np.arange(n_rows), np.diff(a.indptr))
     col = a.indices.astype(np.int64)
     ok = np.ones(len(c), dtype=bool)
@@ -387,8 +389,9 @@ def _subsets(a: sparse.csr_matrix, c: np.ndarray, d: np.ndarray) -> np.ndarray:
         cc = col[sel] - 32 * w0
         bits = np.bincount(row[sel] * (w1 - w0) + (cc >> 5), weights=np.exp2(cc & 31),
                            minlength=n_rows * (w1 - w0)).astype(np.uint32).reshape(n_rows, w1 - w0)
-        step = max(1, _BITSET_BLOCK_BYTES // (4 * (w1 - w0)))
-        for p0 in range(0, len(c), step):  # pairs in chunks: the gathered rows stay within the block size
+        bits = bits.view(np.uint64)
+        step = max(1, _BITSET_GATHER_BYTES // (8 * bits.shape[1]))
+        for p0 in range(0, len(c), step):  # pairs in chunks: the gathered rows stay small (in cache, no new pages)
             cp, dp = c[p0:p0 + step], d[p0:p0 + step]
             ok[p0:p0 + step] &= ~(bits[cp] & ~bits[dp]).any(axis=1)
     return ok
