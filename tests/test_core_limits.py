@@ -55,3 +55,23 @@ def test_the_device_grid_stays_bounded_on_the_largest_area():
     found = np.zeros_like(near)
     found[row, dev] = True
     assert not (near & ~found).any()
+
+
+def test_the_device_grid_table_gives_the_lists_of_the_per_query_blocks(monkeypatch):
+    """A small grid answers from its per-cell table, a large one per query: the same pairs in the same order (the
+    evaluator's sums depend on it), and exactly the devices of the 3 x 3 cells around each query."""
+    from wpcn_opt.core import _grid
+
+    rng = np.random.default_rng(1)
+    devices = rng.uniform(0, 500, (700, 2))
+    grid = DeviceGrid(devices, (0, 500), (0, 500), 20.0)
+    q = np.concatenate([rng.uniform(-30, 530, (300, 2)), [[0, 0], [500, 500], [499.9, 0.1]]])
+    row, dev = grid.candidates(q)
+    monkeypatch.setattr(_grid, "BLOCK_TABLE_MAX_CELLS", 0)
+    row0, dev0 = grid.candidates(q)
+    assert np.array_equal(row, row0) and np.array_equal(dev, dev0)
+    cx, cy = grid._cell_xy(q[:, 0], q[:, 1])
+    dx, dy = grid._cell_xy(devices[:, 0], devices[:, 1])
+    for i in range(len(q)):
+        want = np.flatnonzero((np.abs(dx - cx[i]) <= 1) & (np.abs(dy - cy[i]) <= 1))
+        assert sorted(dev[row == i].tolist()) == want.tolist()

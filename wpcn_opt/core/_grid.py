@@ -7,11 +7,18 @@ array operations only (repeat / cumsum), about 9 x N x (cell area / total area) 
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 
 from ._limits import MAX_GRID_CELLS
 
-__all__ = ["DeviceGrid"]
+__all__ = ["DeviceGrid", "BLOCK_TABLE_MAX_CELLS"]
+
+#: grids of at most this many cells keep every cell's 3 x 3 device list in one table (9 N entries and two arrays
+#: per cell), so a query of a population is one gather; every paper scenario has 625 cells, a city-size field up
+#: to ``MAX_GRID_CELLS``, where the per-cell arrays would outweigh its few queries
+BLOCK_TABLE_MAX_CELLS = 250_000
 
 
 class DeviceGrid:
@@ -38,17 +45,41 @@ class DeviceGrid:
         ix, iy = self._cell_xy(x, y)
         return ix * self.ny + iy
 
-    def candidates(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(query index, device index) of every device in the 3 x 3 cells around each query point."""
-        ix, iy = self._cell_xy(xy[:, 0], xy[:, 1])
+    def _blocks(self, ix, iy) -> tuple[np.ndarray, np.ndarray]:
+        """(query index, device index) of every device in the 3 x 3 cells around the cells (ix, iy): the cells
+        in the order (-1, -1), (-1, 0), .., (1, 1), each cell's devices in ``order``."""
         off = np.array([-1, 0, 1])
         jx = ix[:, None, None] + off[None, :, None]
         jy = iy[:, None, None] + off[None, None, :]
         ok = (jx >= 0) & (jx < self.nx) & (jy >= 0) & (jy < self.ny)
-        cells = np.where(ok, jx * self.ny + jy, 0).reshape(len(xy), 9)
-        cnt = np.where(ok.reshape(len(xy), 9), self.count[cells], 0).ravel()
+        cells = np.where(ok, jx * self.ny + jy, 0).reshape(len(ix), 9)
+        cnt = np.where(ok.reshape(len(ix), 9), self.count[cells], 0).ravel()
         total = int(cnt.sum())
-        query = np.repeat(np.repeat(np.arange(len(xy)), 9), cnt)
+        query = np.repeat(np.repeat(np.arange(len(ix)), 9), cnt)
         first = np.repeat(self.start[cells.ravel()], cnt)
         within = np.arange(total) - np.repeat(np.cumsum(cnt) - cnt, cnt)
         return query, self.order[first + within]
+
+    @cached_property
+    def _block_table(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every cell's ``_blocks`` list, concatenated: (start, count, devices), built once (9 N entries)."""
+        n_cells = self.nx * self.ny
+        cells = np.arange(n_cells)
+        query, devices = self._blocks(cells // self.ny, cells % self.ny)
+        count = np.bincount(query, minlength=n_cells)
+        return np.cumsum(count) - count, count, devices
+
+    def candidates(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(query index, device index) of every device in the 3 x 3 cells around each query point (in the order
+        of ``_blocks``).  With at most ``BLOCK_TABLE_MAX_CELLS`` cells each query reads its cell's list from a
+        table built on the first call; a finer grid assembles the lists per query."""
+        ix, iy = self._cell_xy(xy[:, 0], xy[:, 1])
+        if self.nx * self.ny > BLOCK_TABLE_MAX_CELLS:
+            return self._blocks(ix, iy)
+        start, count, devices = self._block_table
+        cell = ix * self.ny + iy
+        cnt = count[cell]
+        total = int(cnt.sum())
+        query = np.repeat(np.arange(len(xy)), cnt)
+        within = np.arange(total) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+        return query, devices[np.repeat(start[cell], cnt) + within]
