@@ -238,3 +238,26 @@ def test_fixed_power_bounds_are_handled(sc, algorithm):
         warnings.simplefilter("error")  # no division by a zero range anywhere
         res = solve_hover(fixed, algorithm, pop_size=10, generations=4, seed=0)
     assert all(np.all(p.charging_power_w == 2.0) and np.all(p.device_power_w == 0.5) for p in res.plans)
+
+
+def test_violation_after_repair_reuses_the_heights_only_for_the_same_positions(paper1):
+    """The encoding keeps the terrain heights of its last call: a violation right after the repair reads them, a
+    population whose hover points moved (one coordinate of one point) gets its own."""
+    from wpcn_opt.heuristics.upaop._encoding import HoverEncoding
+
+    enc = HoverEncoding(paper1)
+    X = enc.repair(enc.random(6, np.random.default_rng(2)))
+    sc = paper1
+
+    def direct(X):
+        q = X[:, :3 * enc.m].reshape(-1, enc.m, 3)
+        short = sc.terrain.height(q[..., 0], q[..., 1]) + sc.clearance_m - q[..., 2]
+        return np.maximum(short - 1e-9, 0.0).sum(-1)
+
+    assert np.array_equal(enc.violation(X), direct(X))
+    hill = max(sc.obstacles, key=lambda o: o.height)
+    Y = X.copy()
+    Y[2, 0:2] = hill.x, hill.y                      # hover point 0 of row 2 onto the highest hill, z kept
+    Y[2, 2] = sc.hover_altitude_m[0]
+    assert direct(Y)[2] > 0
+    assert np.array_equal(enc.violation(Y), direct(Y))

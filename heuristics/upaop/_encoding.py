@@ -49,6 +49,7 @@ class HoverEncoding:
         self.xl = np.concatenate([np.tile([x0, y0, zlo], self.m), np.full(self.m, pc[0]), np.full(self.n, pt[0])])
         self.xu = np.concatenate([np.tile([x1, y1, zhi], self.m), np.full(self.m, pc[1]), np.full(self.n, pt[1])])
         self.n_var = self.xl.size
+        self._last_ground = None
 
     # ------------------------------------------------------------------ layout
     def decode(self, X):
@@ -73,7 +74,7 @@ class HoverEncoding:
         X = np.clip(np.asarray(X, dtype=float), self.xl, self.xu)
         q = X[:, :3 * self.m].reshape(-1, self.m, 3)
         sc = self.scenario
-        floor = sc.terrain.height(q[..., 0], q[..., 1]) + sc.clearance_m
+        floor = self._ground_m(q) + sc.clearance_m
         if sc.above_ground:  # the hover band follows the ground: clip to it at each point (C3)
             lo, hi = sc.hover_z_bounds_m(q[..., 0], q[..., 1])
             q[..., 2] = np.minimum(np.maximum(np.maximum(q[..., 2], lo), floor), hi)
@@ -84,8 +85,20 @@ class HoverEncoding:
     def violation(self, X) -> np.ndarray:
         """(P,) summed C4 shortfall in m after repair (0 = feasible)."""
         q = np.atleast_2d(X)[:, :3 * self.m].reshape(-1, self.m, 3)
-        short = self.scenario.terrain.height(q[..., 0], q[..., 1]) + self.scenario.clearance_m - q[..., 2]
+        short = self._ground_m(q) + self.scenario.clearance_m - q[..., 2]
         return np.maximum(short - 1e-9, 0.0).sum(-1)
+
+    def _ground_m(self, q) -> np.ndarray:
+        """Ob under the hover points ``q`` (P, M, 3).  The last result is kept with its positions: an evaluation
+        right after ``repair`` (which keeps x and y) asks for the same heights and gets them without sampling
+        the terrain again."""
+        xy = q[..., :2]
+        last = self._last_ground
+        if last is not None and last[0].shape == xy.shape and np.array_equal(last[0], xy):
+            return last[1]
+        ground = self.scenario.terrain.height(q[..., 0], q[..., 1])
+        self._last_ground = (xy.copy(), ground)
+        return ground
 
     # ------------------------------------------------------------------ evaluation
     def evaluate(self, X):
