@@ -158,11 +158,13 @@ def _markdown(res: dict) -> str:
                        f"{r['cpu_seconds']:.2f} | {r['import_seconds']:.2f} | {c['wall_seconds']:.2f} | {r['f1']:g} | "
                        f"{r['bound']} | `{r['plan_sha256'][:12]}` |")
     b, a = res["before_summary"], res["after_summary"]
-    out += ["", "| | before (median) | after (median) | after / before |", "|---|---:|---:|---:|"]
+    out += ["", "| | before median | after median | after / before | before least | after least | after / before |",
+            "|---|---:|---:|---:|---:|---:|---:|"]
     for key, label in (("total_seconds", "library wall s"), ("cpu_seconds", "library CPU s"),
                        ("cli_wall_seconds", "CLI wall s")):
         out.append(f"| {label} | {b[key]['median']:.2f} | {a[key]['median']:.2f} | "
-                   f"{a[key]['median'] / b[key]['median']:.2f} |")
+                   f"{a[key]['median'] / b[key]['median']:.2f} | {b[key]['min']:.2f} | {a[key]['min']:.2f} | "
+                   f"{a[key]['min'] / b[key]['min']:.2f} |")
     met = a["total_seconds"]["median"] < TARGET_SECONDS
     out += ["", f"- plans bit-identical across every run, before and after: {res['bit_identical']}",
             f"- after, library median {a['total_seconds']['median']:.2f} s (target < {TARGET_SECONDS:g}): "
