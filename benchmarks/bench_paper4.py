@@ -5,8 +5,9 @@ Library: ``run_pipeline(Scenario.paper(4, seed=0), PipelineConfig())`` (nsga2-kv
 certificate, whose bound is the summary's, PSO-NGDP, refine, verify), timed as ``benchmarks/bench_scale.py`` times
 its paper-4 row: a fresh Python process per run, one BLAS thread, the wall time of the call alone.  CLI:
 ``wpcn-opt plan paper-4 -o FILE`` (``python -m wpcn_opt``) with the plain environment, the wall time of the whole
-process, interpreter start and imports included (what a user times).  Each repeat runs the base, then this
-checkout, so both see the same load; the load average is recorded beside every run.  Both plans are fingerprinted
+process, interpreter start and imports included (what a user times).  Each repeat runs the base and this checkout
+back to back, in alternating order (a load that rises or falls during the benchmark favours neither), so both see
+the same load; the load average is recorded beside every run.  Both plans are fingerprinted
 (SHA-256 of hover points, powers and waypoints): the speed-ups may not change a bit of the result.
 
 The base is built from ``git archive REV`` into a scratch folder (``pip install --no-deps --target``) and put first
@@ -118,8 +119,9 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         site = _build_base(args.base, tmp)
-        for _ in range(args.repeats):
-            for which, s in (("before", site), ("after", None)):
+        for rep in range(args.repeats):
+            pair = (("before", site), ("after", None))
+            for which, s in (pair if rep % 2 == 0 else pair[::-1]):  # alternate, so a rising load favours neither
                 res["library"][which].append(_library_run(s))
                 res["cli"][which].append(_cli_run(s, tmp))
                 lib, cli = res["library"][which][-1], res["cli"][which][-1]
@@ -144,7 +146,7 @@ def _markdown(res: dict) -> str:
     out = ["# Paper scenario 4 end to end, coverage bound included (paper path)", "",
            f"{res['date_utc']} on {res['machine']} ({res['cores']} cores, Python {res['python']}), beside other "
            f"work (load average in each row); before = `{res['base']}`, after = `{res['head']}`, interleaved "
-           f"(before, after, before, ...), each in a fresh process.", "",
+           f"(before, after, after, before, ...), each in a fresh process.", "",
            "Library: `run_pipeline(Scenario.paper(4, seed=0), PipelineConfig())`, one BLAS thread, the call's wall "
            "time (s) and its process CPU time; CLI: `wpcn-opt plan paper-4 -o FILE`, the whole process's wall time "
            "(interpreter start and imports included).", "",
