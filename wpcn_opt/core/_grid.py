@@ -16,8 +16,8 @@ from ._limits import MAX_GRID_CELLS
 __all__ = ["DeviceGrid", "BLOCK_TABLE_MAX_CELLS"]
 
 #: grids of at most this many cells keep every cell's 3 x 3 device list in one table (9 N entries and two arrays
-#: per cell), so a query of a population is one gather; every paper scenario has 625 cells, a city-size field up
-#: to ``MAX_GRID_CELLS``, where the per-cell arrays would outweigh its few queries
+#: per cell), so a query of a population is one gather; every paper scenario has 625 cells, a 5 km field 62,500;
+#: beyond (areas above 10 km a side, up to ``MAX_GRID_CELLS``) the per-cell arrays would outweigh the few queries
 BLOCK_TABLE_MAX_CELLS = 250_000
 
 
