@@ -46,6 +46,7 @@ from wpcn_opt.core._physics import ground_coverage_radius_m, squared_distance_m2
 from wpcn_opt.core._validation import check_int, check_real
 
 from ._cover import EXACT_BOUND_RADIUS_SLACK_M, _incidence, _undominated, disc_candidates
+from ._scale_dual import EXACT_DUAL_ITERATIONS, exact_disc_sets, exact_dual_point
 
 __all__ = ["DensityGrid", "DualBound", "coverage_dual_bound", "greedy_disc_cover", "SCALE_GRID_STEP_M",
            "SCALE_MAX_GRID_CELLS", "DUAL_ITERATIONS",
@@ -153,11 +154,12 @@ class DualBound:
     seconds: float
     grid_bound: int | None = None   #: the grid's bound alone (None: the components' programs were not run)
     lp_devices: int = 0             #: devices of the components bounded by their exact linear program
+    sets_devices: int = 0           #: devices of the larger components, bounded on their exact disc sets
 
     def to_dict(self) -> dict:
         return {"method": "lp-dual", "bound": self.bound, "lam": self.lam, "grid_step_m": self.grid_step_m,
                 "radius_m": self.radius_m, "seconds": self.seconds, "grid_bound": self.grid_bound,
-                "lp_devices": self.lp_devices}
+                "lp_devices": self.lp_devices, "sets_devices": self.sets_devices}
 
 
 def _gather_max(field: np.ndarray, cx: np.ndarray, cy: np.ndarray, off: np.ndarray) -> np.ndarray:
@@ -204,11 +206,14 @@ def dual_grid_step_m(scenario: Scenario) -> float:
 
 def coverage_dual_bound(scenario: Scenario, *, n_hover_points: int | None = None,
                         grid_step_m: float | None = None, iterations: int = DUAL_ITERATIONS,
-                        components: bool = True, lp_max_candidates: int = LP_MAX_CANDIDATES) -> DualBound:
+                        components: bool = True, lp_max_candidates: int = LP_MAX_CANDIDATES,
+                        exact_iterations: int = EXACT_DUAL_ITERATIONS) -> DualBound:
     """The LP-dual upper bound of distinct coverage (module docstring), in O(iterations x N x (rho / step)^2).
     ``grid_step_m``: the cell width (default ``dual_grid_step_m``: finer cells, a tighter bound, more work).
     ``components``: also bound each connected component of at most ``lp_max_candidates`` disc candidates by its
-    exact linear program and combine them with the grid's dual point on the rest (``_component_bound``)."""
+    exact linear program, the larger ones by a dual point on their exact disc sets (``exact_iterations`` of its
+    first-order method, ``heuristics/upaop/_scale_dual.py``) or the grid's, whichever is lower, joined under one
+    multiplier (``_component_bound``)."""
     t0 = time.perf_counter()
     sc = scenario
     m = sc.n_hover_points if n_hover_points is None else check_int(
@@ -216,6 +221,7 @@ def coverage_dual_bound(scenario: Scenario, *, n_hover_points: int | None = None
     step = dual_grid_step_m(sc) if grid_step_m is None else check_real(
         grid_step_m, "grid_step_m", owner="coverage_dual_bound", lo=0.1, hi=100.0)
     iterations = check_int(iterations, "iterations", owner="coverage_dual_bound", lo=0, hi=10_000)
+    exact_iterations = check_int(exact_iterations, "exact_iterations", owner="coverage_dual_bound", lo=0, hi=100_000)
     rho = _bound_radius_m(sc)
     grid = DensityGrid(sc, step, pad_m=rho + 4 * step)
     s = grid.step_m
@@ -261,15 +267,17 @@ def coverage_dual_bound(scenario: Scenario, *, n_hover_points: int | None = None
                 best, w_best, t_best = bound, w, float(sums.max()) * (1 + 1e-9) + 1e-9
             w = np.minimum(1.0, w * lam / np.maximum(largest_holding(sums), 1e-12))
     grid_bound = min(int(np.floor(best + 1e-6)), n)
-    bound, lp_devices = grid_bound, 0
+    bound, lp_devices, sets_devices = grid_bound, 0, 0
     if components:
         del cells, starts
-        value_c, lp_devices, lam_c = _component_bound(sc, m, rho, w_best, t_best, lam, lp_max_candidates)
+        value_c, lp_devices, sets_devices, lam_c = _component_bound(sc, m, rho, w_best, t_best, lam,
+                                                                    lp_max_candidates, exact_iterations)
         if value_c < best:
             best, lam = value_c, lam_c
         bound = min(int(np.floor(best + 1e-6)), n)
     return DualBound(bound=bound, lam=lam, grid_step_m=s, radius_m=rho, seconds=time.perf_counter() - t0,
-                     grid_bound=grid_bound if components else None, lp_devices=lp_devices)
+                     grid_bound=grid_bound if components else None, lp_devices=lp_devices,
+                     sets_devices=sets_devices)
 
 
 def _component_lp(incidence, lam: float) -> np.ndarray | None:
@@ -292,28 +300,44 @@ def _component_lp(incidence, lam: float) -> np.ndarray | None:
 
 
 def _component_bound(sc: Scenario, m: int, rho: float, w_grid: np.ndarray, t_grid: float, lam_grid: float,
-                     max_candidates: int) -> tuple[float, int, float]:
-    """(bound, devices bounded exactly, its multiplier) of the Lagrangian decomposition of the relaxation over the
-    connected components of the graph of devices closer than 2 rho (every disc's devices lie in one component).
+                     max_candidates: int, exact_iterations: int) -> tuple[float, int, int, float]:
+    """(bound, devices bounded by exact programs, devices bounded on exact sets, its multiplier) of the Lagrangian
+    decomposition of the relaxation over the connected components of the graph of devices closer than 2 rho
+    (every disc's devices lie in one component).
 
     For every ``lam >= 0`` and every dual point w of each component (0 <= w <= 1, every disc's sum of w at
     most ``lam``), ``M lam + sum_i (1 - w_i)`` bounds maximum coverage.  A component of at most
     ``max_candidates`` disc candidates (``disc_candidates``, which contain a superset of every disc's devices)
-    takes the dual of its exact linear program; the rest keep the grid's point ``w_grid`` (largest disc sum
-    ``t_grid``), scaled by ``min(1, lam / t_grid)``.  ``lam``: a golden-section search (``LP_LAMBDA_RANGE``)."""
+    takes the dual of its exact linear program; each of the rest the better of the grid's point ``w_grid``
+    (largest disc sum ``t_grid``), scaled by ``min(1, lam / t_grid)``, and the checked dual point on its exact disc
+    sets (``exact_dual_point``, largest set sum ``t_c``), scaled by ``min(1, lam / t_c)``.  ``lam``: a
+    golden-section search (``LP_LAMBDA_RANGE``)."""
     from scipy import sparse
     from scipy.sparse.csgraph import connected_components
 
     dev = sc.devices_m[:, :2]
     n = len(dev)
     if lam_grid <= 0:
-        return float(n), 0, lam_grid
+        return float(n), 0, 0, lam_grid
     pairs = cKDTree(dev).query_pairs(2.0 * rho, output_type="ndarray")
     graph = sparse.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
     n_comp, label = connected_components(graph, directed=False)
     n_cand = np.bincount(label, minlength=n_comp) + 2 * np.bincount(label[pairs[:, 0]], minlength=n_comp)
     exact = n_cand <= max_candidates
     grid_rows = ~exact[label]
+    # the larger components: per component, the sums of the grid's point and of the exact sets' point (fitted on
+    # every device, so that its multiplier is the whole field's), and the latter's largest set sum (checked)
+    big_label = label[grid_rows]
+    grid_sum = np.bincount(big_label, weights=w_grid[grid_rows], minlength=n_comp)
+    sets_sum, sets_t = np.zeros(n_comp), np.full(n_comp, np.inf)
+    if grid_rows.any():
+        sets = exact_disc_sets(dev, rho)
+        w_sets, _, _ = exact_dual_point(sets, m, lam_grid, iterations=exact_iterations)
+        sets_t = np.zeros(n_comp)
+        np.maximum.at(sets_t, label[sets.indices[sets.indptr[:-1]]], sets.sums(w_sets))
+        sets_t = sets_t * (1 + 1e-9) + 1e-12
+        sets_sum = np.bincount(big_label, weights=w_sets[grid_rows], minlength=n_comp)
+        del sets
     order = np.argsort(label, kind="stable")
     bounds = np.concatenate([[0], np.cumsum(np.bincount(label, minlength=n_comp))])
     lp_rows, blocks = [], []
@@ -329,12 +353,12 @@ def _component_bound(sc: Scenario, m: int, rho: float, w_grid: np.ndarray, t_gri
 
     def total(lam):
         """M lam + sum_i (1 - w_i) with every component's dual point at ``lam``: a bound for any lam."""
-        scale = min(1.0, lam / t_grid)
-        out = m * lam + float((1.0 - w_grid[grid_rows] * scale).sum())
+        packed = np.maximum(grid_sum * min(1.0, lam / t_grid), sets_sum * np.minimum(1.0, lam / sets_t))
+        out = m * lam + float(grid_rows.sum()) - float(packed.sum())
         if inc_all is not None:
             w = _component_lp(inc_all, lam)
             if w is None:  # the grid's point, feasible for every disc, stands in
-                w = w_grid[lp_rows] * scale
+                w = w_grid[lp_rows] * min(1.0, lam / t_grid)
             out += float((1.0 - w).sum())
         return out
 
@@ -357,7 +381,7 @@ def _component_bound(sc: Scenario, m: int, rho: float, w_grid: np.ndarray, t_gri
             fb = total(np.exp(b))
             tried.append((fb, b))
     best, x = min(tried)
-    return best + 1e-6 * n, int(exact[label].sum()), float(np.exp(x))
+    return best + 1e-6 * n, int(exact[label].sum()), int(grid_rows.sum()), float(np.exp(x))
 
 
 def _covers(scenario: Scenario, tree: cKDTree, p: np.ndarray, radius: float) -> np.ndarray:

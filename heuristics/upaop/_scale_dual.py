@@ -1,0 +1,287 @@
+"""Dual points of the coverage bound on the exact disc sets, for components of the device graph too big for their
+exact linear program (docs/scale.md, "Large components").
+
+``maximal_disc_centres`` finds, by a walk round the faces of the arrangement of the devices' circles, a centre
+for every maximal device set a disc of the radius can hold (the undominated pair candidates of
+``disc_candidates``, without comparing candidates); ``exact_disc_sets`` computes their sets block by block.
+``exact_dual_point`` finds a dual point on them (a proportional-fitting start, a first-order method on the
+linear program, a fitting repair), and ``largest_set_sum`` is the check: the largest sum of ``w`` over every
+set, recomputed, never assumed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from scipy.spatial import cKDTree
+
+from ._cover import EXACT_BOUND_RADIUS_SLACK_M
+
+__all__ = ["DiscSets", "maximal_disc_centres", "exact_disc_sets", "fitted_dual_point", "pdhg_dual_point",
+           "exact_dual_point", "largest_set_sum", "EXACT_DUAL_BLOCK", "EXACT_DUAL_FIT_ROUNDS",
+           "EXACT_DUAL_START_FACTORS", "EXACT_DUAL_ITERATIONS", "EXACT_DUAL_OMEGA"]
+
+#: centres whose sets are computed at once (a block's distance table is block x nearby devices, a few MB)
+EXACT_DUAL_BLOCK = 256
+#: proportional-fitting rounds of a dual point on the sets (the start of the first-order method and its repair);
+#: on the seed-0 field of 1000 devices the start is 695 after 10 rounds, 692 after 30 (docs/scale.md)
+EXACT_DUAL_FIT_ROUNDS = 10
+#: multipliers the fitted start is tried at, as factors of the grid bound's multiplier (the exact sets are smaller
+#: discs, so the best one is lower; seed-0 field of 10,000 devices: 5940 at 0.9, 5970 at 1.0, 6035 at 1.1)
+EXACT_DUAL_START_FACTORS = (0.8, 0.9, 1.0)
+#: iterations of the primal-dual method (docs/scale.md): seed-0 field of 10,000 devices, bound 5770 after 50,
+#: 5740 after 100, 5713 after 250 (fitted start 5940; the grid's 6046)
+EXACT_DUAL_ITERATIONS = 150
+#: primal weight of the primal-dual method's steps (0.03 against 0.1 on 10,000 devices: 5740 against 5759 after
+#: 100 iterations; 1.0: slower on 1000)
+EXACT_DUAL_OMEGA = 0.03
+#: angular gap below which two events of one circle count as simultaneous (the walk stops undecided and keeps
+#: its vertex), rad: 2e-8 m on a 20 m circle, far below ``EXACT_BOUND_RADIUS_SLACK_M``
+_TIE_RAD = 1e-9
+#: steps of the walk round a face before its vertex is kept undecided
+_WALK_STEPS = 64
+#: sub-cells per side of a candidate cell, the order candidates are blocked in (spatially compact blocks)
+_FINE = 8
+
+
+@dataclass(frozen=True)
+class DiscSets:
+    """Device sets of disc candidates: row k holds ``indices[indptr[k]:indptr[k + 1]]`` (local device indices).
+    Every disc of the radius (centred anywhere) holds a subset of the devices of one row."""
+
+    indptr: np.ndarray     #: (C + 1,) int64
+    indices: np.ndarray    #: (nnz,) int32, device indices
+    n_devices: int
+    n_candidates: int      #: pair candidates examined (before the blocks' reduction)
+
+    @property
+    def n_sets(self) -> int:
+        return len(self.indptr) - 1
+
+    def sums(self, w: np.ndarray) -> np.ndarray:
+        """Each set's sum of ``w``."""
+        return np.add.reduceat(np.asarray(w, dtype=float)[self.indices], self.indptr[:-1])
+
+    def _by_device(self):
+        """(rows of the entries ordered by device, each device's first entry in that order), built once."""
+        cache = getattr(self, "_cache", None)
+        if cache is None:
+            order = np.argsort(self.indices, kind="stable")
+            row = np.repeat(np.arange(self.n_sets, dtype=np.int32), np.diff(self.indptr))[order]
+            first = np.searchsorted(self.indices[order], np.arange(self.n_devices))
+            del order
+            cache = (row, first)
+            object.__setattr__(self, "_cache", cache)
+        return cache
+
+    def largest_holding(self, sums: np.ndarray) -> np.ndarray:
+        """Per device: the largest of ``sums`` over the sets holding it (every device is in one)."""
+        row, first = self._by_device()
+        return np.maximum.reduceat(sums[row], first)
+
+
+def maximal_disc_centres(devices_m: np.ndarray, radius_m: float) -> np.ndarray:
+    """(C, 2) centres of discs of radius ``radius_m`` whose device sets include every maximal one: every disc
+    (centred anywhere) holds a subset of the devices within ``radius_m`` + ``EXACT_BOUND_RADIUS_SLACK_M`` of one
+    of them.
+
+    Each device's circle meets the circle of every other device closer than 2 radius in an arc inside that
+    device's disc (a start and an end event, by angle).  A maximal set S is the set of a face ``F`` of the
+    circles' arrangement, the intersection of the discs of S, which no other disc meets; going round F
+    counter-clockwise from a vertex ``v`` (the start of q's arc on p's circle), F's boundary follows p's circle
+    to p's next event, which must be an end (of k's arc; a start would enter a larger set), then k's circle from
+    that vertex, which is the start of p's arc on k's circle.  The walk keeps a vertex whose walk closes (the
+    first vertex of its face, by index), or stops undecided (events closer than ``_TIE_RAD``, or
+    ``_WALK_STEPS`` steps); the rest lie on faces whose sets another face's set strictly contains.  Devices
+    whose circle meets no other keep their own centre."""
+    dev = np.asarray(devices_m, dtype=float)[:, :2]
+    n = len(dev)
+    rho = float(radius_m)
+    pairs = cKDTree(dev).query_pairs(2.0 * rho, output_type="ndarray")
+    v = dev[pairs[:, 1]] - dev[pairs[:, 0]] if len(pairs) else np.zeros((0, 2))
+    dist = np.hypot(v[:, 0], v[:, 1])
+    pairs, v, dist = pairs[dist > 0], v[dist > 0], dist[dist > 0]
+    n_pairs = len(pairs)
+    # directed pair j < n_pairs: (a, b) on a's circle; j + n_pairs: (b, a).  Start event j, end event L + j
+    owner = np.concatenate([pairs[:, 0], pairs[:, 1]]).astype(np.int64)
+    phi = np.concatenate([np.arctan2(v[:, 1], v[:, 0]), np.arctan2(-v[:, 1], -v[:, 0])])
+    half = np.tile(np.arccos(np.minimum(dist / (2.0 * rho), 1.0)), 2)
+    del v, dist
+    n_dir = 2 * n_pairs
+    angle = np.concatenate([phi - half, phi + half]) % (2 * np.pi)
+    event_owner = np.concatenate([owner, owner])
+    order = np.argsort(event_owner * 8.0 + angle, kind="stable")        # angles < 2 pi < 8: by owner, by angle
+    sorted_owner, sorted_angle = event_owner[order], angle[order]
+    del event_owner, angle
+    n_ev = len(order)
+    nxt = np.arange(1, n_ev + 1, dtype=np.int64)
+    last = np.append(sorted_owner[1:] != sorted_owner[:-1], True) if n_ev else np.zeros(0, dtype=bool)
+    nxt[last] = np.searchsorted(sorted_owner, sorted_owner[last])      # cyclic: back to the owner's first
+    tie = ((sorted_angle[nxt % max(n_ev, 1)] - sorted_angle) % (2 * np.pi)) < _TIE_RAD if n_ev else nxt > 0
+    del sorted_angle, last
+    pos = np.empty(n_ev, dtype=np.int64)
+    pos[order] = np.arange(n_ev)
+    # from start event s: the next event on the same circle; an end L + j2 hands over to start rev(j2)
+    s0 = np.arange(n_dir, dtype=np.int64)
+    cur, least = s0.copy(), s0.copy()
+    keep = np.zeros(n_dir, dtype=bool)
+    alive = np.arange(n_dir)
+    for _ in range(_WALK_STEPS):
+        if alive.size == 0:
+            break
+        p = pos[cur[alive]]
+        e = order[nxt[p]]
+        undecided = tie[p]
+        keep[alive[undecided]] = True
+        bad = (e < n_dir) & ~undecided                                  # a start: the face is not maximal
+        go = ~undecided & ~bad
+        alive = alive[go]
+        j2 = e[go] - n_dir
+        cur[alive] = np.where(j2 < n_pairs, j2 + n_pairs, j2 - n_pairs)
+        least[alive] = np.minimum(least[alive], cur[alive])
+        closed = cur[alive] == s0[alive]
+        keep[alive[closed]] = least[alive[closed]] == s0[alive[closed]]
+        alive = alive[~closed]
+    keep[alive] = True                                                  # the walk did not finish: kept
+    j = np.flatnonzero(keep)
+    ang = phi[j] - half[j]
+    centres = dev[owner[j]] + rho * np.column_stack([np.cos(ang), np.sin(ang)])
+    lonely = np.ones(n, dtype=bool)
+    lonely[owner] = False
+    return np.concatenate([centres, dev[lonely]])
+
+
+def exact_disc_sets(devices_m: np.ndarray, radius_m: float, *, block: int = EXACT_DUAL_BLOCK) -> DiscSets:
+    """The device sets (within ``radius_m`` + ``EXACT_BOUND_RADIUS_SLACK_M``) of ``maximal_disc_centres``, equal
+    sets of a block kept once: every disc of the radius holds a subset of one.
+
+    Centres are binned in square cells ``r / 2`` wide (``r`` the slack radius), so a centre's devices lie in the
+    5 x 5 cells around its own; a cell's centres, in sub-cell order, are taken ``block`` at a time against the
+    devices of those cells inside the block's bounding box grown by ``r`` (exact squared distances).  Work and
+    memory grow with the centres and their sets, never as devices x centres at once."""
+    dev = np.asarray(devices_m, dtype=float)[:, :2]
+    n = len(dev)
+    cand = maximal_disc_centres(dev, radius_m)
+    r = float(radius_m) + EXACT_BOUND_RADIUS_SLACK_M
+    h = 0.5 * r * (1 + 1e-9)
+    org = dev.min(axis=0) - 4 * h
+    dcell = np.floor((dev - org) / h).astype(np.int64)
+    ccell = np.floor((cand - org) / h).astype(np.int64)
+    ny = int(max(dcell[:, 1].max(), ccell[:, 1].max())) + 4
+    dkey = dcell[:, 0] * ny + dcell[:, 1]
+    dorder = np.argsort(dkey, kind="stable")
+    dkey, dxy = dkey[dorder], dev[dorder]
+    sub = np.floor((cand - org) / (h / _FINE)).astype(np.int64) % _FINE
+    ckey = (ccell[:, 0] * ny + ccell[:, 1]) * _FINE * _FINE + sub[:, 0] * _FINE + sub[:, 1]
+    corder = np.argsort(ckey, kind="stable")
+    cells, starts = np.unique(ckey[corder] // (_FINE * _FINE), return_index=True)
+    ends = np.append(starts[1:], len(corder))
+    del ckey, sub, ccell
+    r2 = r * r
+    offsets = np.arange(-2, 3)
+    pieces, lengths = [], []
+    for g, a, b in zip(cells, starts, ends):
+        gx, gy = divmod(int(g), ny)
+        lo = np.searchsorted(dkey, (gx + offsets) * ny + gy - 2)
+        hi = np.searchsorted(dkey, (gx + offsets) * ny + gy + 3)
+        near = np.concatenate([np.arange(u, w) for u, w in zip(lo, hi)])
+        pxy = dxy[near]
+        for a0 in range(a, b, block):
+            c = cand[corder[a0:min(a0 + block, b)]]
+            box = ((pxy[:, 0] >= c[:, 0].min() - r) & (pxy[:, 0] <= c[:, 0].max() + r)
+                   & (pxy[:, 1] >= c[:, 1].min() - r) & (pxy[:, 1] <= c[:, 1].max() + r))
+            p, ids = pxy[box], near[box]
+            dx = c[:, :1] - p[None, :, 0]
+            dy = c[:, 1:] - p[None, :, 1]
+            m = dx * dx + dy * dy <= r2
+            if len(m) > 1:
+                packed = np.ascontiguousarray(np.packbits(m, axis=1))
+                _, first = np.unique(packed.view(np.dtype((np.void, packed.shape[1]))).ravel(), return_index=True)
+                m = m[np.sort(first)]
+            rows, cols = np.nonzero(m)
+            pieces.append(dorder[ids[cols]].astype(np.int32))
+            lengths.append(np.bincount(rows, minlength=len(m)))
+    lengths = np.concatenate(lengths) if lengths else np.zeros(0, dtype=np.int64)
+    indices = np.concatenate(pieces) if pieces else np.zeros(0, dtype=np.int32)
+    indptr = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+    return DiscSets(indptr=indptr, indices=indices, n_devices=n, n_candidates=len(cand))
+
+
+def largest_set_sum(sets: DiscSets, w: np.ndarray) -> float:
+    """The largest sum of ``w`` over the sets, recomputed and rounded up: at least ``w(S)`` for every disc S."""
+    if sets.n_sets == 0:
+        return 0.0
+    return float(sets.sums(w).max()) * (1 + 1e-9) + 1e-12
+
+
+def fitted_dual_point(sets: DiscSets, lam: float, *, rounds: int = EXACT_DUAL_FIT_ROUNDS,
+                      w: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+    """(w, t): a dual point ``0 <= w <= 1`` of the sets at multiplier ``lam`` and its checked largest set sum ``t``
+    (``largest_set_sum``; ``w * min(1, lam / t)`` is feasible whatever the rounding).
+
+    From ``w`` (default ``w_i = min(1, lam / D_i)``, ``D_i`` the largest set holding device i), ``rounds`` of
+    ``w_i <- min(1, w_i lam / max_{S ∋ i} w(S))``: a set S then sums at most ``sum_{i in S} w_i lam / w(S) = lam``,
+    so one round makes any point feasible, and later rounds raise devices whose sets all have room."""
+    n = sets.n_devices
+    if sets.n_sets == 0 or lam <= 0:
+        return np.zeros(n), 0.0
+    if w is None:
+        d = sets.largest_holding(np.diff(sets.indptr).astype(float))
+        w = np.minimum(1.0, lam / np.maximum(d, 1.0))
+    for _ in range(rounds):
+        w = np.minimum(1.0, w * lam / np.maximum(sets.largest_holding(sets.sums(w)), 1e-300))
+    return w, largest_set_sum(sets, w)
+
+
+def pdhg_dual_point(sets: DiscSets, m: int, lam: float, w: np.ndarray, *, iterations: int = EXACT_DUAL_ITERATIONS,
+                    omega: float = EXACT_DUAL_OMEGA) -> tuple[np.ndarray, float]:
+    """(w, lam) after ``iterations`` of the primal-dual hybrid gradient method (Chambolle and Pock 2011, with
+    their diagonal preconditioning) on the linear program of the bound over the sets,
+
+        max  sum_i w_i - m lam   s.t.  w(S) <= lam for every set S,  0 <= w <= 1,  lam >= 0,
+
+    with one multiplier y_S >= 0 per set: steps ``1 / (omega deg_i)`` for w_i (deg_i the sets holding device i),
+    ``1 / (omega C)`` for lam (C sets) and ``omega / (|S| + 1)`` for y_S.  Started at (``w``, ``lam``), y = 0.
+    The point it returns need not be feasible: ``fitted_dual_point`` repairs it, ``largest_set_sum`` checks it."""
+    n = sets.n_devices
+    w = np.asarray(w, dtype=float).copy()
+    size = np.diff(sets.indptr).astype(float)
+    deg = np.maximum(np.bincount(sets.indices, minlength=n).astype(float), 1.0)
+    row = np.repeat(np.arange(sets.n_sets, dtype=np.int32), np.diff(sets.indptr))
+    tau, sigma, tau_lam = 1.0 / (omega * deg), omega / (size + 1.0), 1.0 / (omega * max(sets.n_sets, 1))
+    y = np.zeros(sets.n_sets)
+    for _ in range(iterations):
+        w_new = np.clip(w + tau * (1.0 - np.bincount(sets.indices, weights=y[row], minlength=n)), 0.0, 1.0)
+        lam_new = max(0.0, lam + tau_lam * (float(y.sum()) - m))
+        y = np.maximum(0.0, y + sigma * (sets.sums(2.0 * w_new - w) - (2.0 * lam_new - lam)))
+        w, lam = w_new, lam_new
+    return w, lam
+
+
+def exact_dual_point(sets: DiscSets, m: int, lam_start: float, *, iterations: int = EXACT_DUAL_ITERATIONS,
+                     ) -> tuple[np.ndarray, float, float]:
+    """(w, t, lam): a checked dual point of the sets for ``m`` discs (``t`` its largest set sum, recomputed), and the
+    multiplier it was fitted at.  The fitted point at the best of ``lam_start`` x ``EXACT_DUAL_START_FACTORS``
+    starts ``pdhg_dual_point``; its result is repaired by ``fitted_dual_point`` at the method's multiplier, and the
+    better (by ``m t + sum (1 - w)``) of the two points is returned."""
+    n = sets.n_devices
+    if sets.n_sets == 0 or lam_start <= 0:
+        return np.zeros(n), 0.0, 0.0
+
+    def value(w, t):
+        return m * t + n - float(w.sum())
+
+    starts = []
+    for f in EXACT_DUAL_START_FACTORS:
+        w, t = fitted_dual_point(sets, f * lam_start)
+        starts.append((value(w, t), f * lam_start, w, t))
+    best_value, lam0, w0, t0 = min(starts, key=lambda s: s[0])
+    if iterations == 0:
+        return w0, t0, lam0
+    w, lam = pdhg_dual_point(sets, m, lam0, w0, iterations=iterations)
+    w, t = fitted_dual_point(sets, lam, w=w)
+    if value(w, t) < best_value:
+        return w, t, lam
+    return w0, t0, lam0
