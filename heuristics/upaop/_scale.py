@@ -45,7 +45,7 @@ from wpcn_opt.core import Scenario, achievable_rate_bps, channel_gain
 from wpcn_opt.core._physics import ground_coverage_radius_m, squared_distance_m2
 from wpcn_opt.core._validation import check_int, check_real
 
-from ._cover import EXACT_BOUND_RADIUS_SLACK_M, _incidence, _undominated, disc_candidates
+from ._cover import disc_candidates
 from ._scale_dual import EXACT_DUAL_ITERATIONS, exact_disc_sets, exact_dual_point
 
 __all__ = ["DensityGrid", "DualBound", "coverage_dual_bound", "greedy_disc_cover", "SCALE_GRID_STEP_M",
@@ -307,10 +307,11 @@ def _component_bound(sc: Scenario, m: int, rho: float, w_grid: np.ndarray, t_gri
 
     For every ``lam >= 0`` and every dual point w of each component (0 <= w <= 1, every disc's sum of w at
     most ``lam``), ``M lam + sum_i (1 - w_i)`` bounds maximum coverage.  A component of at most
-    ``max_candidates`` disc candidates (``disc_candidates``, which contain a superset of every disc's devices)
-    takes the dual of its exact linear program; each of the rest the better of the grid's point ``w_grid``
-    (largest disc sum ``t_grid``), scaled by ``min(1, lam / t_grid)``, and the checked dual point on its exact disc
-    sets (``exact_dual_point``, largest set sum ``t_c``), scaled by ``min(1, lam / t_c)``.  ``lam``: a
+    ``max_candidates`` pair candidates (``disc_candidates``) takes the dual of its exact linear program over its
+    maximal disc sets (``exact_disc_sets``: every disc's devices lie in one); each of the rest the better of the
+    grid's point ``w_grid`` (largest disc sum ``t_grid``), scaled by ``min(1, lam / t_grid)``, and the checked
+    dual point on its exact disc sets (``exact_dual_point``, largest set sum ``t_c``), scaled by
+    ``min(1, lam / t_c)``.  ``lam``: a
     golden-section search (``LP_LAMBDA_RANGE``)."""
     from scipy import sparse
     from scipy.sparse.csgraph import connected_components
@@ -325,31 +326,28 @@ def _component_bound(sc: Scenario, m: int, rho: float, w_grid: np.ndarray, t_gri
     n_cand = np.bincount(label, minlength=n_comp) + 2 * np.bincount(label[pairs[:, 0]], minlength=n_comp)
     exact = n_cand <= max_candidates
     grid_rows = ~exact[label]
+    # every component's maximal disc sets at once (they never straddle two components)
+    sets = exact_disc_sets(dev, rho)
+    set_label = label[sets.indices[sets.indptr[:-1]]]
     # the larger components: per component, the sums of the grid's point and of the exact sets' point (fitted on
     # every device, so that its multiplier is the whole field's), and the latter's largest set sum (checked)
     big_label = label[grid_rows]
     grid_sum = np.bincount(big_label, weights=w_grid[grid_rows], minlength=n_comp)
     sets_sum, sets_t = np.zeros(n_comp), np.full(n_comp, np.inf)
     if grid_rows.any():
-        sets = exact_disc_sets(dev, rho)
         w_sets, _, _ = exact_dual_point(sets, m, lam_grid, iterations=exact_iterations)
         sets_t = np.zeros(n_comp)
-        np.maximum.at(sets_t, label[sets.indices[sets.indptr[:-1]]], sets.sums(w_sets))
+        np.maximum.at(sets_t, set_label, sets.sums(w_sets))
         sets_t = sets_t * (1 + 1e-9) + 1e-12
         sets_sum = np.bincount(big_label, weights=w_sets[grid_rows], minlength=n_comp)
-        del sets
-    order = np.argsort(label, kind="stable")
-    bounds = np.concatenate([[0], np.cumsum(np.bincount(label, minlength=n_comp))])
-    lp_rows, blocks = [], []
-    for c in np.flatnonzero(exact):
-        rows = order[bounds[c]:bounds[c + 1]]
-        cand = disc_candidates(dev[rows], rho)
-        inc = _incidence(dev[rows], cand, rho + EXACT_BOUND_RADIUS_SLACK_M)
-        lp_rows.append(rows)
-        blocks.append(inc[_undominated(inc, cand)] if inc.shape[0] > 1 else inc)
-    # one program for all of them: block diagonal, so its dual is every component's own
-    lp_rows = np.concatenate(lp_rows) if lp_rows else np.zeros(0, dtype=np.intp)
-    inc_all = sparse.block_diag(blocks, format="csr") if blocks else None
+    # the smaller ones: one program over their sets, block diagonal, so its dual is every component's own
+    lp_rows = np.flatnonzero(exact[label])
+    inc_all = None
+    if lp_rows.size:
+        inc = sparse.csr_matrix((np.ones(sets.indices.size, dtype=bool), sets.indices, sets.indptr),
+                                shape=(sets.n_sets, n))
+        inc_all = inc[np.flatnonzero(exact[set_label])][:, lp_rows]
+    del sets
 
     def total(lam):
         """M lam + sum_i (1 - w_i) with every component's dual point at ``lam``: a bound for any lam."""

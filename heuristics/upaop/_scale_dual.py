@@ -14,7 +14,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
 from scipy.spatial import cKDTree
 
 from ._cover import EXACT_BOUND_RADIUS_SLACK_M
@@ -23,6 +22,21 @@ __all__ = ["DiscSets", "maximal_disc_centres", "exact_disc_sets", "fitted_dual_p
            "exact_dual_point", "largest_set_sum", "EXACT_DUAL_BLOCK", "EXACT_DUAL_FIT_ROUNDS",
            "EXACT_DUAL_START_FACTORS", "EXACT_DUAL_ITERATIONS", "EXACT_DUAL_OMEGA"]
 
+#: centres whose sets are computed at once (a block's distance table is block x nearby devices, a few MB)
+EXACT_DUAL_BLOCK = 256
+#: proportional-fitting rounds of a dual point on the sets (the start of the first-order method and its repair);
+#: on the seed-0 field of 1000 devices the start is 695 after 10 rounds, 692 after 30 (docs/scale.md)
+EXACT_DUAL_FIT_ROUNDS = 10
+#: multipliers the fitted start is tried at, as factors of the grid bound's multiplier (the exact sets are smaller
+#: discs, so the best one is lower; seed-0 field of 10,000 devices: 5940 at 0.9, 5970 at 1.0, 6035 at 1.1)
+EXACT_DUAL_START_FACTORS = (0.8, 0.9, 1.0)
+#: iterations of the primal-dual method (docs/scale.md): on the seed-0 field of 10,000 devices (1.6 km, M = 100)
+#: the bound is 5719 after 100, 5705 after 200, 5696 after 400, 5687 after 800 (fitted start 5946, grid 6046);
+#: about 0.2 s each at N = 100,000 (49 million set entries)
+EXACT_DUAL_ITERATIONS = 400
+#: primal weight of the primal-dual method's steps; same field, 400 iterations: 5710 at 0.01, 5699 at 0.03,
+#: 5696 at 0.1
+EXACT_DUAL_OMEGA = 0.1
 #: centres whose sets are computed at once (a block's distance table is block x nearby devices, a few MB)
 EXACT_DUAL_BLOCK = 256
 #: proportional-fitting rounds of a dual point on the sets (the start of the first-order method and its repair);
@@ -64,22 +78,23 @@ class DiscSets:
         """Each set's sum of ``w``."""
         return np.add.reduceat(np.asarray(w, dtype=float)[self.indices], self.indptr[:-1])
 
-    def _by_device(self):
-        """(rows of the entries ordered by device, each device's first entry in that order), built once."""
+    def matrices(self):
+        """(A, A^T): the 0/1 set x device matrix and its transpose, float32 CSR (the iterations' fast products;
+        ``sums`` is the float64 check), built once."""
         cache = getattr(self, "_cache", None)
         if cache is None:
-            order = np.argsort(self.indices, kind="stable")
-            row = np.repeat(np.arange(self.n_sets, dtype=np.int32), np.diff(self.indptr))[order]
-            first = np.searchsorted(self.indices[order], np.arange(self.n_devices))
-            del order
-            cache = (row, first)
+            from scipy import sparse
+
+            a = sparse.csr_matrix((np.ones(self.indices.size, dtype=np.float32), self.indices, self.indptr),
+                                  shape=(self.n_sets, self.n_devices))
+            cache = (a, a.T.tocsr())
             object.__setattr__(self, "_cache", cache)
         return cache
 
     def largest_holding(self, sums: np.ndarray) -> np.ndarray:
         """Per device: the largest of ``sums`` over the sets holding it (every device is in one)."""
-        row, first = self._by_device()
-        return np.maximum.reduceat(sums[row], first)
+        at = self.matrices()[1]
+        return np.maximum.reduceat(np.asarray(sums)[at.indices], at.indptr[:-1])
 
 
 def maximal_disc_centres(devices_m: np.ndarray, radius_m: float) -> np.ndarray:
@@ -227,11 +242,14 @@ def fitted_dual_point(sets: DiscSets, lam: float, *, rounds: int = EXACT_DUAL_FI
     n = sets.n_devices
     if sets.n_sets == 0 or lam <= 0:
         return np.zeros(n), 0.0
+    a = sets.matrices()[0]
     if w is None:
-        d = sets.largest_holding(np.diff(sets.indptr).astype(float))
+        d = sets.largest_holding(np.diff(sets.indptr).astype(np.float32))
         w = np.minimum(1.0, lam / np.maximum(d, 1.0))
+    w = np.asarray(w, dtype=np.float32)
     for _ in range(rounds):
-        w = np.minimum(1.0, w * lam / np.maximum(sets.largest_holding(sets.sums(w)), 1e-300))
+        w = np.minimum(np.float32(1.0), w * np.float32(lam) / np.maximum(sets.largest_holding(a @ w), 1e-30))
+    w = w.astype(float)
     return w, largest_set_sum(sets, w)
 
 
@@ -244,20 +262,22 @@ def pdhg_dual_point(sets: DiscSets, m: int, lam: float, w: np.ndarray, *, iterat
 
     with one multiplier y_S >= 0 per set: steps ``1 / (omega deg_i)`` for w_i (deg_i the sets holding device i),
     ``1 / (omega C)`` for lam (C sets) and ``omega / (|S| + 1)`` for y_S.  Started at (``w``, ``lam``), y = 0.
-    The point it returns need not be feasible: ``fitted_dual_point`` repairs it, ``largest_set_sum`` checks it."""
-    n = sets.n_devices
-    w = np.asarray(w, dtype=float).copy()
-    size = np.diff(sets.indptr).astype(float)
-    deg = np.maximum(np.bincount(sets.indices, minlength=n).astype(float), 1.0)
-    row = np.repeat(np.arange(sets.n_sets, dtype=np.int32), np.diff(sets.indptr))
-    tau, sigma, tau_lam = 1.0 / (omega * deg), omega / (size + 1.0), 1.0 / (omega * max(sets.n_sets, 1))
-    y = np.zeros(sets.n_sets)
+    In float32 (``DiscSets.matrices``); the point it returns need not be feasible: ``fitted_dual_point`` repairs
+    it, ``largest_set_sum`` checks it in float64."""
+    a, at = sets.matrices()
+    f32 = np.float32
+    w = np.asarray(w, dtype=f32).copy()
+    size = np.diff(sets.indptr).astype(f32)
+    deg = np.maximum(np.diff(at.indptr).astype(f32), f32(1.0))
+    tau, sigma = f32(1.0) / (f32(omega) * deg), f32(omega) / (size + f32(1.0))
+    tau_lam = 1.0 / (omega * max(sets.n_sets, 1))
+    y = np.zeros(sets.n_sets, dtype=f32)
     for _ in range(iterations):
-        w_new = np.clip(w + tau * (1.0 - np.bincount(sets.indices, weights=y[row], minlength=n)), 0.0, 1.0)
-        lam_new = max(0.0, lam + tau_lam * (float(y.sum()) - m))
-        y = np.maximum(0.0, y + sigma * (sets.sums(2.0 * w_new - w) - (2.0 * lam_new - lam)))
+        w_new = np.clip(w + tau * (f32(1.0) - at @ y), f32(0.0), f32(1.0))
+        lam_new = max(0.0, lam + tau_lam * (float(y.sum(dtype=float)) - m))
+        y = np.maximum(f32(0.0), y + sigma * (a @ (f32(2.0) * w_new - w) - f32(2.0 * lam_new - lam)))
         w, lam = w_new, lam_new
-    return w, lam
+    return w.astype(float), lam
 
 
 def exact_dual_point(sets: DiscSets, m: int, lam_start: float, *, iterations: int = EXACT_DUAL_ITERATIONS,

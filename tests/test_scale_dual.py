@@ -1,0 +1,105 @@
+"""The coverage bound's dual point on the exact disc sets of large components (heuristics/upaop/_scale_dual.py,
+docs/scale.md): the maximal sets, the check, and the bound against exact optima."""
+
+from itertools import combinations
+
+import numpy as np
+import pytest
+from scipy import sparse
+from wpcn_opt.heuristics.upaop import coverage_dual_bound, disc_candidates
+from wpcn_opt.heuristics.upaop._cover import _incidence, _undominated
+from wpcn_opt.heuristics.upaop._scale import _bound_radius_m
+from wpcn_opt.heuristics.upaop._scale_dual import (
+    exact_disc_sets,
+    exact_dual_point,
+    fitted_dual_point,
+    largest_set_sum,
+    pdhg_dual_point,
+)
+
+from wpcn_opt import Scenario
+
+#: disc radius of the synthetic fields, m (about the paper's, 19.4 m)
+RHO_M = 19.0
+
+
+def _fields():
+    """Small clustered fields, a lattice (many circles through one point) and the lattice twice (coincident
+    devices)."""
+    rng = np.random.default_rng(7)
+    out = [np.concatenate([c + rng.normal(0, rng.uniform(2, 15), (rng.integers(3, 30), 2))
+                           for c in rng.uniform(0, 150, (4, 2))]) for _ in range(8)]
+    lattice = np.stack(np.meshgrid(np.arange(0, 60, 5.0), np.arange(0, 60, 5.0)), -1).reshape(-1, 2)
+    return out + [lattice, np.concatenate([lattice, lattice])]
+
+
+@pytest.mark.parametrize("k", range(10))
+def test_every_undominated_candidate_set_lies_in_a_kept_set(k):
+    """The face walk keeps a superset of every maximal set: compared with the pairwise dominance test of the
+    integer-program certificate (``_undominated`` over every pair candidate)."""
+    dev = _fields()[k]
+    rho = 10.0 if k >= 8 else RHO_M
+    sets = exact_disc_sets(dev, rho)
+    cand = disc_candidates(dev, rho)
+    inc = _incidence(dev, cand, rho + 1e-6)
+    und = inc[_undominated(inc, cand)].astype(np.float32).tocsr()
+    kept = sparse.csr_matrix((np.ones(len(sets.indices), np.float32), sets.indices, sets.indptr),
+                             shape=(sets.n_sets, len(dev)))
+    inside = (und @ kept.T).max(axis=1).toarray().ravel()
+    assert np.array_equal(inside, np.asarray(und.sum(axis=1)).ravel())
+    if k < 8:   # general position: exactly the undominated sets, no comparisons made
+        assert sets.n_sets == und.shape[0]
+
+
+def _tiny(seed):
+    rng = np.random.default_rng(seed)
+    dev = np.concatenate([c + rng.normal(0, 12, (7, 2)) for c in rng.uniform(60, 240, (3, 2))])
+    return Scenario(name="tiny", devices_m=np.clip(dev, 1, 299), n_hover_points=2, area_x_m=(0, 300),
+                    area_y_m=(0, 300))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_sets_bound_is_never_below_the_brute_force_optimum_nor_above_the_grid(seed):
+    """With every component forced onto the exact sets (a candidate limit of 1)."""
+    sc = _tiny(seed)
+    b = coverage_dual_bound(sc, lp_max_candidates=1)
+    pts = sc.devices_m[:, :2]
+    sets = [frozenset(np.flatnonzero(((pts - c) ** 2).sum(1) <= (b.radius_m + 1e-6) ** 2))
+            for c in disc_candidates(pts, b.radius_m)]
+    best = max(len(a | c) for a, c in combinations(sets, 2))
+    assert b.sets_devices == sc.n_devices and b.lp_devices == 0
+    assert best <= b.bound <= b.grid_bound
+
+
+def test_sets_bound_is_close_to_the_exact_programs_and_deterministic():
+    """Where both apply: within 2% of the components' exact linear programs, which here reach the certified
+    optimum 259 (the grid alone: 283)."""
+    sc = Scenario.large(400, 8, area_m=500.0, n_clusters=8, seed=3)
+    lp = coverage_dual_bound(sc)
+    sets = coverage_dual_bound(sc, lp_max_candidates=1)
+    assert lp.bound == 259 and sets.grid_bound == 283
+    assert lp.bound <= sets.bound <= 1.02 * lp.bound
+    again = coverage_dual_bound(sc, lp_max_candidates=1)
+    assert (again.bound, again.lam) == (sets.bound, sets.lam)
+    # the first-order method improves on its fitted start
+    assert sets.bound < coverage_dual_bound(sc, lp_max_candidates=1, exact_iterations=0).bound
+
+
+def test_the_check_catches_an_infeasible_point_and_the_repair_fixes_it():
+    sc = Scenario.large(300, 5, area_m=500.0, n_clusters=6, seed=2)
+    sets = exact_disc_sets(sc.devices_m, _bound_radius_m(sc))
+    lam = 10.0
+    w, t = fitted_dual_point(sets, lam)
+    assert t <= lam * (1 + 1e-8)
+    # raise one device of the fullest set: the recomputed largest sum sees it
+    s = int(np.argmax(sets.sums(w)))
+    i = sets.indices[sets.indptr[s]]
+    bad = w.copy()
+    bad[i] = min(1.0, bad[i] + 0.5)
+    assert largest_set_sum(sets, bad) > lam + 0.4
+    # the first-order method's raw point may break the constraints; one fitting round repairs any point
+    raw, lam_raw = pdhg_dual_point(sets, sc.n_hover_points, lam, w, iterations=20)
+    fixed, t_fixed = fitted_dual_point(sets, lam_raw, w=np.ones(sc.n_devices), rounds=1)
+    assert t_fixed <= lam_raw * (1 + 1e-8)
+    w2, t2, lam2 = exact_dual_point(sets, sc.n_hover_points, lam)
+    assert t2 <= lam2 * (1 + 1e-8) and np.all((w2 >= 0) & (w2 <= 1))
