@@ -20,8 +20,10 @@ isolated clusters that each fit one disc the bound is the exact optimum (the M l
 Components (``_component_bound``, docs/scale.md): every disc's devices lie in one connected component of the
 graph of devices closer than 2 rho, so once the cardinality constraint is priced by one multiplier the
 relaxation separates; a component with few enough pair candidates (``disc_candidates``) takes the dual point of
-its exact linear program over them (rescaled until every candidate's sum is at most the multiplier), the others
-the grid's point, and the least total over a golden-section search of the multiplier is the bound.
+its exact linear program over its maximal disc sets (``_scale_dual.exact_disc_sets``; rescaled until every
+set's sum is at most the multiplier), the others the better of the grid's point and a checked first-order dual
+point on their exact sets (``_scale_dual.exact_dual_point``), and the least total over a golden-section search
+of the multiplier is the bound.
 
 Placement (``greedy_disc_cover``): M times, the cell whose disc (radius ``rho``, cell centres) holds the most
 uncovered devices; the hover point goes to its centre, lifted over the hills like every placement, and the
@@ -69,7 +71,8 @@ DUAL_GRID_STEP_RANGE_M = (1.0, SCALE_GRID_STEP_M)
 #: is 918 after none, 830 after 5, 813 after 20 and 811 after 50 (docs/scale.md)
 DUAL_ITERATIONS = 20
 #: most disc candidates (two per pair of devices closer than 2 rho, plus the devices) of one connected component
-#: of the device graph for its exact linear program; a larger component keeps the grid's dual point.  The
+#: of the device graph for its exact linear program; a larger component takes the first-order dual point on its
+#: exact disc sets (``_scale_dual.exact_dual_point``) where it beats the grid's.  The
 #: benchmark's field of 1000 devices has one of 89,000 (bound 706 -> 663); a component of 837 dense devices and
 #: 163,000 candidates took 70 s for 876 -> 830 (3 s at this limit, 868).  At N = 100,000 on 5 km one component
 #: holds 91% of the devices and 14 million candidates

@@ -37,20 +37,6 @@ EXACT_DUAL_ITERATIONS = 400
 #: primal weight of the primal-dual method's steps; same field, 400 iterations: 5710 at 0.01, 5699 at 0.03,
 #: 5696 at 0.1
 EXACT_DUAL_OMEGA = 0.1
-#: centres whose sets are computed at once (a block's distance table is block x nearby devices, a few MB)
-EXACT_DUAL_BLOCK = 256
-#: proportional-fitting rounds of a dual point on the sets (the start of the first-order method and its repair);
-#: on the seed-0 field of 1000 devices the start is 695 after 10 rounds, 692 after 30 (docs/scale.md)
-EXACT_DUAL_FIT_ROUNDS = 10
-#: multipliers the fitted start is tried at, as factors of the grid bound's multiplier (the exact sets are smaller
-#: discs, so the best one is lower; seed-0 field of 10,000 devices: 5940 at 0.9, 5970 at 1.0, 6035 at 1.1)
-EXACT_DUAL_START_FACTORS = (0.8, 0.9, 1.0)
-#: iterations of the primal-dual method (docs/scale.md): seed-0 field of 10,000 devices, bound 5770 after 50,
-#: 5740 after 100, 5713 after 250 (fitted start 5940; the grid's 6046)
-EXACT_DUAL_ITERATIONS = 150
-#: primal weight of the primal-dual method's steps (0.03 against 0.1 on 10,000 devices: 5740 against 5759 after
-#: 100 iterations; 1.0: slower on 1000)
-EXACT_DUAL_OMEGA = 0.03
 #: angular gap below which two events of one circle count as simultaneous (the walk stops undecided and keeps
 #: its vertex), rad: 2e-8 m on a 20 m circle, far below ``EXACT_BOUND_RADIUS_SLACK_M``
 _TIE_RAD = 1e-9
