@@ -93,10 +93,12 @@ def test_the_check_catches_an_infeasible_point_and_the_repair_fixes_it():
     assert t <= lam * (1 + 1e-8)
     # raise one device of the fullest set: the recomputed largest sum sees it
     s = int(np.argmax(sets.sums(w)))
-    i = sets.indices[sets.indptr[s]]
+    members = sets.indices[sets.indptr[s]:sets.indptr[s + 1]]
+    i = members[np.argmin(w[members])]
+    assert sets.sums(w)[s] > lam * (1 - 1e-6) and w[i] < 0.9     # a tight set, room to break it
     bad = w.copy()
-    bad[i] = min(1.0, bad[i] + 0.5)
-    assert largest_set_sum(sets, bad) > lam + 0.4
+    bad[i] = 1.0
+    assert largest_set_sum(sets, bad) > lam + 0.1
     # the first-order method's raw point may break the constraints; one fitting round repairs any point
     raw, lam_raw = pdhg_dual_point(sets, sc.n_hover_points, lam, w, iterations=20)
     fixed, t_fixed = fitted_dual_point(sets, lam_raw, w=np.ones(sc.n_devices), rounds=1)

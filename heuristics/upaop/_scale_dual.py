@@ -42,19 +42,21 @@ EXACT_DUAL_OMEGA = 0.1
 _TIE_RAD = 1e-9
 #: steps of the walk round a face before its vertex is kept undecided
 _WALK_STEPS = 64
+#: vertices walked at once (bounds the walk's work arrays to about 100 MB)
+_WALK_CHUNK = 4_000_000
 #: sub-cells per side of a candidate cell, the order candidates are blocked in (spatially compact blocks)
 _FINE = 8
 
 
 @dataclass(frozen=True)
 class DiscSets:
-    """Device sets of disc candidates: row k holds ``indices[indptr[k]:indptr[k + 1]]`` (local device indices).
+    """Device sets of discs: row k holds ``indices[indptr[k]:indptr[k + 1]]`` (local device indices).
     Every disc of the radius (centred anywhere) holds a subset of the devices of one row."""
 
     indptr: np.ndarray     #: (C + 1,) int64
     indices: np.ndarray    #: (nnz,) int32, device indices
     n_devices: int
-    n_candidates: int      #: pair candidates examined (before the blocks' reduction)
+    n_candidates: int      #: centres whose sets were computed (``maximal_disc_centres``), before equal sets merge
 
     @property
     def n_sets(self) -> int:
@@ -103,51 +105,57 @@ def maximal_disc_centres(devices_m: np.ndarray, radius_m: float) -> np.ndarray:
     pairs = cKDTree(dev).query_pairs(2.0 * rho, output_type="ndarray")
     v = dev[pairs[:, 1]] - dev[pairs[:, 0]] if len(pairs) else np.zeros((0, 2))
     dist = np.hypot(v[:, 0], v[:, 1])
-    pairs, v, dist = pairs[dist > 0], v[dist > 0], dist[dist > 0]
-    n_pairs = len(pairs)
-    # directed pair j < n_pairs: (a, b) on a's circle; j + n_pairs: (b, a).  Start event j, end event L + j
-    owner = np.concatenate([pairs[:, 0], pairs[:, 1]]).astype(np.int64)
-    phi = np.concatenate([np.arctan2(v[:, 1], v[:, 0]), np.arctan2(-v[:, 1], -v[:, 0])])
-    half = np.tile(np.arccos(np.minimum(dist / (2.0 * rho), 1.0)), 2)
-    del v, dist
+    far = dist > 0
+    first_dev, second_dev = pairs[far, 0].astype(np.int32), pairs[far, 1].astype(np.int32)
+    del pairs
+    n_pairs = len(first_dev)
+    phi = np.arctan2(v[far, 1], v[far, 0])
+    half = np.arccos(np.minimum(dist[far] / (2.0 * rho), 1.0))
+    del v, dist, far
+    # directed pair j < n_pairs: (a, b) on a's circle; j + n_pairs: (b, a), at phi + pi.  Start event j, end
+    # event n_dir + j.  Memory: int32 indices, each temporary freed once used (events number 4 x pairs)
     n_dir = 2 * n_pairs
-    angle = np.concatenate([phi - half, phi + half]) % (2 * np.pi)
-    event_owner = np.concatenate([owner, owner])
-    order = np.argsort(event_owner * 8.0 + angle, kind="stable")        # angles < 2 pi < 8: by owner, by angle
-    sorted_owner, sorted_angle = event_owner[order], angle[order]
-    del event_owner, angle
+    owner = np.concatenate([first_dev, second_dev])
+    angle = np.concatenate([phi - half, phi + np.pi - half, phi + half, phi + np.pi + half]) % (2 * np.pi)
+    order = np.argsort(np.concatenate([owner, owner]) * 8.0 + angle, kind="stable").astype(np.int32)
+    sorted_angle = angle[order]
+    del angle
     n_ev = len(order)
-    nxt = np.arange(1, n_ev + 1, dtype=np.int64)
+    sorted_owner = owner[order % n_dir]
+    nxt = np.arange(1, n_ev + 1, dtype=np.int32)
     last = np.append(sorted_owner[1:] != sorted_owner[:-1], True) if n_ev else np.zeros(0, dtype=bool)
     nxt[last] = np.searchsorted(sorted_owner, sorted_owner[last])      # cyclic: back to the owner's first
+    del sorted_owner, last
     tie = ((sorted_angle[nxt % max(n_ev, 1)] - sorted_angle) % (2 * np.pi)) < _TIE_RAD if n_ev else nxt > 0
-    del sorted_angle, last
-    pos = np.empty(n_ev, dtype=np.int64)
-    pos[order] = np.arange(n_ev)
-    # from start event s: the next event on the same circle; an end L + j2 hands over to start rev(j2)
-    s0 = np.arange(n_dir, dtype=np.int64)
-    cur, least = s0.copy(), s0.copy()
+    del sorted_angle
+    pos = np.empty(n_ev, dtype=np.int32)
+    pos[order] = np.arange(n_ev, dtype=np.int32)
+    # from start event s: the next event on the same circle; an end n_dir + j2 hands over to start rev(j2)
     keep = np.zeros(n_dir, dtype=bool)
-    alive = np.arange(n_dir)
-    for _ in range(_WALK_STEPS):
-        if alive.size == 0:
-            break
-        p = pos[cur[alive]]
-        e = order[nxt[p]]
-        undecided = tie[p]
-        keep[alive[undecided]] = True
-        bad = (e < n_dir) & ~undecided                                  # a start: the face is not maximal
-        go = ~undecided & ~bad
-        alive = alive[go]
-        j2 = e[go] - n_dir
-        cur[alive] = np.where(j2 < n_pairs, j2 + n_pairs, j2 - n_pairs)
-        least[alive] = np.minimum(least[alive], cur[alive])
-        closed = cur[alive] == s0[alive]
-        keep[alive[closed]] = least[alive[closed]] == s0[alive[closed]]
-        alive = alive[~closed]
-    keep[alive] = True                                                  # the walk did not finish: kept
+    for c0 in range(0, n_dir, _WALK_CHUNK):
+        s0 = np.arange(c0, min(c0 + _WALK_CHUNK, n_dir), dtype=np.int32)
+        cur, least = s0.copy(), s0.copy()
+        alive = np.arange(len(s0))
+        for _ in range(_WALK_STEPS):
+            if alive.size == 0:
+                break
+            p = pos[cur[alive]]
+            e = order[nxt[p]]
+            undecided = tie[p]
+            keep[s0[alive[undecided]]] = True
+            bad = (e < n_dir) & ~undecided                              # a start: the face is not maximal
+            go = ~undecided & ~bad
+            alive = alive[go]
+            j2 = e[go] - n_dir
+            cur[alive] = np.where(j2 < n_pairs, j2 + n_pairs, j2 - n_pairs)
+            least[alive] = np.minimum(least[alive], cur[alive])
+            closed = cur[alive] == s0[alive]
+            keep[s0[alive[closed]]] = least[alive[closed]] == s0[alive[closed]]
+            alive = alive[~closed]
+        keep[s0[alive]] = True                                          # the walk did not finish: kept
+    del order, pos, nxt, tie
     j = np.flatnonzero(keep)
-    ang = phi[j] - half[j]
+    ang = phi[j % max(n_pairs, 1)] + np.pi * (j >= n_pairs) - half[j % max(n_pairs, 1)]
     centres = dev[owner[j]] + rho * np.column_stack([np.cos(ang), np.sin(ang)])
     lonely = np.ones(n, dtype=bool)
     lonely[owner] = False
@@ -224,7 +232,8 @@ def fitted_dual_point(sets: DiscSets, lam: float, *, rounds: int = EXACT_DUAL_FI
 
     From ``w`` (default ``w_i = min(1, lam / D_i)``, ``D_i`` the largest set holding device i), ``rounds`` of
     ``w_i <- min(1, w_i lam / max_{S ∋ i} w(S))``: a set S then sums at most ``sum_{i in S} w_i lam / w(S) = lam``,
-    so one round makes any point feasible, and later rounds raise devices whose sets all have room."""
+    so one round makes any point feasible, and later rounds raise devices whose sets all have room.  The rounds
+    use the float32 products of ``DiscSets.matrices``, the last one float64 sums."""
     n = sets.n_devices
     if sets.n_sets == 0 or lam <= 0:
         return np.zeros(n), 0.0
@@ -233,9 +242,11 @@ def fitted_dual_point(sets: DiscSets, lam: float, *, rounds: int = EXACT_DUAL_FI
         d = sets.largest_holding(np.diff(sets.indptr).astype(np.float32))
         w = np.minimum(1.0, lam / np.maximum(d, 1.0))
     w = np.asarray(w, dtype=np.float32)
-    for _ in range(rounds):
+    for _ in range(rounds - 1):
         w = np.minimum(np.float32(1.0), w * np.float32(lam) / np.maximum(sets.largest_holding(a @ w), 1e-30))
     w = w.astype(float)
+    if rounds > 0:   # the last round in float64, so that the point is feasible to rounding
+        w = np.minimum(1.0, w * lam / np.maximum(sets.largest_holding(sets.sums(w)), 1e-300))
     return w, largest_set_sum(sets, w)
 
 
