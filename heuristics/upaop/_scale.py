@@ -314,8 +314,7 @@ def _component_bound(sc: Scenario, m: int, rho: float, w_grid: np.ndarray, t_gri
     maximal disc sets (``exact_disc_sets``: every disc's devices lie in one); each of the rest the better of the
     grid's point ``w_grid`` (largest disc sum ``t_grid``), scaled by ``min(1, lam / t_grid)``, and the checked
     dual point on its exact disc sets (``exact_dual_point``, largest set sum ``t_c``), scaled by
-    ``min(1, lam / t_c)``.  ``lam``: a
-    golden-section search (``LP_LAMBDA_RANGE``)."""
+    ``min(1, lam / t_c)``.  ``lam``: a golden-section search (``LP_LAMBDA_RANGE``)."""
     from scipy import sparse
     from scipy.sparse.csgraph import connected_components
 
