@@ -44,6 +44,8 @@ _TIE_RAD = 1e-9
 _WALK_STEPS = 64
 #: vertices walked at once (bounds the walk's work arrays to about 100 MB)
 _WALK_CHUNK = 4_000_000
+#: set entries gathered at once by the float64 sums and the per-device maxima (about 80 MB of work arrays)
+_ENTRIES_AT_ONCE = 10_000_000
 #: sub-cells per side of a candidate cell, the order candidates are blocked in (spatially compact blocks)
 _FINE = 8
 
@@ -62,9 +64,20 @@ class DiscSets:
     def n_sets(self) -> int:
         return len(self.indptr) - 1
 
+    def _row_chunks(self):
+        """Slices of rows holding about ``_ENTRIES_AT_ONCE`` entries each (bounds the gathers' memory)."""
+        cuts = np.searchsorted(self.indptr, np.arange(0, int(self.indptr[-1]), _ENTRIES_AT_ONCE), side="right") - 1
+        cuts = np.unique(np.append(cuts, self.n_sets))
+        return [slice(int(a), int(b)) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
+
     def sums(self, w: np.ndarray) -> np.ndarray:
-        """Each set's sum of ``w``."""
-        return np.add.reduceat(np.asarray(w, dtype=float)[self.indices], self.indptr[:-1])
+        """Each set's sum of ``w`` (float64)."""
+        w = np.asarray(w, dtype=float)
+        out = np.empty(self.n_sets)
+        for rows in self._row_chunks():
+            lo, hi = self.indptr[rows.start], self.indptr[rows.stop]
+            out[rows] = np.add.reduceat(w[self.indices[lo:hi]], self.indptr[rows.start:rows.stop] - lo)
+        return out
 
     def matrices(self):
         """(A, A^T): the 0/1 set x device matrix and its transpose, float32 CSR (the iterations' fast products;
@@ -74,7 +87,7 @@ class DiscSets:
             from scipy import sparse
 
             a = sparse.csr_matrix((np.ones(self.indices.size, dtype=np.float32), self.indices, self.indptr),
-                                  shape=(self.n_sets, self.n_devices))
+                                  shape=(self.n_sets, self.n_devices), copy=False)
             cache = (a, a.T.tocsr())
             object.__setattr__(self, "_cache", cache)
         return cache
@@ -82,7 +95,15 @@ class DiscSets:
     def largest_holding(self, sums: np.ndarray) -> np.ndarray:
         """Per device: the largest of ``sums`` over the sets holding it (every device is in one)."""
         at = self.matrices()[1]
-        return np.maximum.reduceat(np.asarray(sums)[at.indices], at.indptr[:-1])
+        sums = np.asarray(sums)
+        out = np.empty(self.n_devices, dtype=sums.dtype)
+        cuts = np.searchsorted(at.indptr, np.arange(0, int(at.indptr[-1]), _ENTRIES_AT_ONCE), side="right") - 1
+        cuts = np.unique(np.append(cuts, self.n_devices))
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            if b > a:
+                lo, hi = at.indptr[a], at.indptr[b]
+                out[a:b] = np.maximum.reduceat(sums[at.indices[lo:hi]], at.indptr[a:b] - lo)
+        return out
 
 
 def maximal_disc_centres(devices_m: np.ndarray, radius_m: float) -> np.ndarray:
