@@ -20,7 +20,8 @@ from ._cover import EXACT_BOUND_RADIUS_SLACK_M
 
 __all__ = ["DiscSets", "maximal_disc_centres", "exact_disc_sets", "fitted_dual_point", "pdhg_dual_point",
            "exact_dual_point", "largest_set_sum", "EXACT_DUAL_BLOCK", "EXACT_DUAL_FIT_ROUNDS",
-           "EXACT_DUAL_START_FACTORS", "EXACT_DUAL_ITERATIONS", "EXACT_DUAL_OMEGA"]
+           "EXACT_DUAL_START_FACTORS", "EXACT_DUAL_ITERATIONS", "EXACT_DUAL_ENTRY_ITERATIONS",
+           "EXACT_DUAL_OMEGA"]
 
 #: centres whose sets are computed at once (a block's distance table is block x nearby devices, a few MB)
 EXACT_DUAL_BLOCK = 256
@@ -34,6 +35,10 @@ EXACT_DUAL_START_FACTORS = (0.8, 0.9, 1.0)
 #: the bound is 5719 after 100, 5705 after 200, 5696 after 400, 5687 after 800 (fitted start 5946, grid 6046);
 #: about 0.2 s each at N = 100,000 (49 million set entries)
 EXACT_DUAL_ITERATIONS = 400
+#: most set entries x iterations of the primal-dual method (fewer iterations on denser fields): 400 iterations
+#: at N = 100,000, seed 0 (49 million entries, about 0.2 s each); the seed-1 field of 700 clusters has 401
+#: million entries and gets 50
+EXACT_DUAL_ENTRY_ITERATIONS = 20_000_000_000
 #: primal weight of the primal-dual method's steps; same field, 400 iterations: 5710 at 0.01, 5699 at 0.03,
 #: 5696 at 0.1
 EXACT_DUAL_OMEGA = 0.1
@@ -88,7 +93,9 @@ class DiscSets:
 
             a = sparse.csr_matrix((np.ones(self.indices.size, dtype=np.float32), self.indices, self.indptr),
                                   shape=(self.n_sets, self.n_devices), copy=False)
-            cache = (a, a.T.tocsr())
+            at = a.T.tocsr()
+            del a
+            cache = (at.T, at)   # A as the transpose's CSC view: one copy of the entries, not two
             object.__setattr__(self, "_cache", cache)
         return cache
 
@@ -318,6 +325,8 @@ def exact_dual_point(sets: DiscSets, m: int, lam_start: float, *, iterations: in
     best_value, lam0, w0, t0 = min(starts, key=lambda s: s[0])
     if iterations == 0:
         return w0, t0, lam0
+    # at most EXACT_DUAL_ENTRY_ITERATIONS entries x iterations (denser fields get fewer iterations)
+    iterations = min(iterations, max(1, EXACT_DUAL_ENTRY_ITERATIONS // max(int(sets.indptr[-1]), 1)))
     w, lam = pdhg_dual_point(sets, m, lam0, w0, iterations=iterations)
     w, t = fitted_dual_point(sets, lam, w=w)
     if value(w, t) < best_value:
