@@ -86,16 +86,22 @@ class DiscSets:
 
     def matrices(self):
         """(A, A^T): the 0/1 set x device matrix and its transpose, float32 CSR (the iterations' fast products;
-        ``sums`` is the float64 check), built once."""
+        ``sums`` is the float64 check), built once.  Both share one array of ones and A shares ``indices``; the
+        transpose is sorted with one-byte data, so building it adds one int32 array, not a float32 copy of the
+        data besides (at 400 million entries that copy, 1.6 GB, took a dense field's bound over 8 GB)."""
         cache = getattr(self, "_cache", None)
         if cache is None:
             from scipy import sparse
 
-            a = sparse.csr_matrix((np.ones(self.indices.size, dtype=np.float32), self.indices, self.indptr),
-                                  shape=(self.n_sets, self.n_devices), copy=False)
-            at = a.T.tocsr()
-            del a
-            cache = (at.T, at)   # A as the transpose's CSC view: one copy of the entries, not two
+            shape = (self.n_sets, self.n_devices)
+            t8 = sparse.csr_matrix((np.ones(self.indices.size, dtype=np.int8), self.indices, self.indptr),
+                                   shape=shape, copy=False).T.tocsr()
+            at_indices, at_indptr = t8.indices, t8.indptr
+            del t8
+            ones = np.ones(self.indices.size, dtype=np.float32)
+            a = sparse.csr_matrix((ones, self.indices, self.indptr), shape=shape, copy=False)
+            at = sparse.csr_matrix((ones, at_indices, at_indptr), shape=shape[::-1], copy=False)
+            cache = (a, at)
             object.__setattr__(self, "_cache", cache)
         return cache
 
