@@ -216,9 +216,9 @@ def test_every_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys,
                     "2100 x 2100 = 4410000 cells", "memory budget of 4000000 cells")
 
 
-def test_random_devices_stand_on_flat_ground_inside_the_area(tmp_path):
+def _half_flat_site(tmp_path):
+    """(DEM, area): a flat west half and a 0.5 slope east half, and a 400 m square area over both."""
     e, n = _centres()
-    # flat west half, a 0.5 slope east half
     z = 1000.0 + np.where(e - E0 > 300, 0.5 * (e - E0 - 300), 0.0)
     dem = _tif(tmp_path / "half.tif", z)
     ring_e = np.array([E0 + 100, E0 + 500, E0 + 500, E0 + 100, E0 + 100])
@@ -226,6 +226,11 @@ def test_random_devices_stand_on_flat_ground_inside_the_area(tmp_path):
     lat, lon = _latlon(ring_e, ring_n)
     area = tmp_path / "a.geojson"
     area.write_text(json.dumps({"type": "Polygon", "coordinates": [[[b, a] for a, b in zip(lat, lon)]]}))
+    return dem, area
+
+
+def test_random_devices_stand_on_flat_ground_inside_the_area(tmp_path):
+    dem, area = _half_flat_site(tmp_path)
     sc = build_site(dem, home=_latlon(E0 + 300, N0 - 300), area=area, random_devices=200, seed=3, n_hover_points=2)
     gx, gy = sc.terrain.gradient(*sc.devices_m.T)
     assert sc.n_devices == 200 and np.all(np.hypot(gx, gy) < 0.3)
@@ -331,14 +336,7 @@ def test_devices_as_geojson_points_or_xy_columns_give_the_same_scenario(tmp_path
 
 
 def test_clustered_random_devices_stand_on_flat_ground_in_clusters(tmp_path):
-    e, n = _centres()
-    z = 1000.0 + np.where(e - E0 > 300, 0.5 * (e - E0 - 300), 0.0)      # flat west half, a 0.5 slope east half
-    dem = _tif(tmp_path / "half.tif", z)
-    ring_e = np.array([E0 + 100, E0 + 500, E0 + 500, E0 + 100, E0 + 100])
-    ring_n = np.array([N0 - 100, N0 - 100, N0 - 500, N0 - 500, N0 - 100])
-    lat, lon = _latlon(ring_e, ring_n)
-    area = tmp_path / "a.geojson"
-    area.write_text(json.dumps({"type": "Polygon", "coordinates": [[[b, a] for a, b in zip(lat, lon)]]}))
+    dem, area = _half_flat_site(tmp_path)
     kw = dict(home=_latlon(E0 + 300, N0 - 300), area=area, random_devices=1000, seed=3, n_hover_points=2)
     sc = build_site(dem, clusters=8, **kw)
     uniform = build_site(dem, **kw)
