@@ -329,6 +329,7 @@ def _component_bound(sc: Scenario, m: int, rho: float, w_grid: np.ndarray, t_gri
     n_cand = np.bincount(label, minlength=n_comp) + 2 * np.bincount(label[pairs[:, 0]], minlength=n_comp)
     exact = n_cand <= max_candidates
     grid_rows = ~exact[label]
+    del pairs, graph     # the device pairs of a dense field (hundreds of MB) are not needed beside the sets
     # every component's maximal disc sets at once (they never straddle two components)
     sets = exact_disc_sets(dev, rho)
     set_label = label[sets.indices[sets.indptr[:-1]]]
