@@ -120,7 +120,7 @@ def repeat_stages(scenario, config, result, repeats: int, stages) -> tuple[dict,
     from wpcn_opt.refine import _powers, _verify, refine, verify
 
     from wpcn_opt.core._tour import order_tour
-    from wpcn_opt.pipeline import _segment_work
+    from wpcn_opt.pipeline._large import _segment_work
 
     hover_plan, routed = select(result.hover_result, config.selection), result.heuristic_plan
     k = config.n_waypoints
@@ -131,8 +131,8 @@ def repeat_stages(scenario, config, result, repeats: int, stages) -> tuple[dict,
         refine(routed, powers=True, waypoints=False, hover=False, max_seconds=config.time_limit_s)
 
     calls = {"order": lambda: order_tour(hover_plan.hover_points, config.order, time_limit_s=config.time_limit_s),
-             "route": lambda: [_segment_work(scenario, routed.hover_points, k, c)
-                               for c in segment_chunks(scenario.n_hover_points)],
+             "route": lambda: [_segment_work(scenario, routed.hover_points, k, routed.legs, c)
+                               for c in segment_chunks(routed.n_legs)],
              "refine": _refine, "verify": lambda: verify(result.plan)}
     out, cpu = dict(result.stage_seconds), {}
     for stage in stages:
