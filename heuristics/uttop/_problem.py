@@ -198,8 +198,7 @@ class RouteProblem:
     def _clip_band(self, X):
         """Heights above ground: every waypoint's z into its band over the ground below it (C7), in place."""
         if self.scenario.above_ground:
-            lo, hi = self.scenario.waypoint_z_bounds_m(X[..., 0], X[..., 1])
-            X[..., 2] = np.minimum(np.maximum(X[..., 2], lo), hi)
+            self.scenario.clip_waypoint_z(X)
         return X
 
     def clip_box(self, X):

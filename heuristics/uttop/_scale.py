@@ -73,7 +73,7 @@ def segment_chunks(n_segments: int, size: int = SEGMENTS_PER_CHUNK) -> list[tupl
     return [(a, min(a + size, n_segments)) for a in range(0, n_segments, size)]
 
 
-def _lowest_ground(terrain, a, b, spacing_m: float) -> np.ndarray:
+def _lowest_ground(terrain, a, b, spacing_m: float) -> float:
     """The lowest terrain under the horizontal line ``a -> b``, sampled at most ``spacing_m`` apart (ends in)."""
     n = max(2, int(np.ceil(float(np.hypot(*(b[:2] - a[:2]))) / spacing_m)) + 1)
     xy = a[None, :2] + np.linspace(0.0, 1.0, n)[:, None] * (b[None, :2] - a[None, :2])
@@ -126,13 +126,8 @@ def segment_waypoints(scenario, hover_points, K: int, start: int, stop: int,
             c = np.where(room < -CLEARANCE_TOLERANCE_M, np.minimum(c, room), c)
         return c
 
-    def band(w):
-        """Waypoints into the altitude band (C7): a leg from the take-off point starts below Zmin."""
-        lo, hi = scenario.waypoint_z_bounds_m(w[..., 0], w[..., 1])
-        w[..., 2] = np.minimum(np.maximum(w[..., 2], lo), hi)
-        return w
-
-    w = band(straight_waypoints(a, K, b))
+    # waypoints held in their altitude band (C7): a leg from the take-off point starts below Zmin
+    w = scenario.clip_waypoint_z(straight_waypoints(a, K, b))
     cl = clearance(a, b, w)
     # an end with less room than the allowance can only be held to clearance_m itself (its hover point is exact)
     room = np.concatenate([a[:, None, 2] - terrain.height(a[:, 0], a[:, 1])[:, None],
@@ -165,7 +160,7 @@ def segment_waypoints(scenario, hover_points, K: int, start: int, stop: int,
                                     f"m, above Zmax = {zmax:g} m, and no detour of up to {DETOUR_FACTORS[-1]:g} "
                                     "times its length clears it.", segment=s, clearance_m=float(cl[bad[i]].min()))
             w[bad[i]] = route
-        w[bad] = band(w[bad])
+        w[bad] = scenario.clip_waypoint_z(w[bad])
         cl[bad] = clearance(a[bad], b[bad], w[bad])
     worst = np.flatnonzero((cl < thr).any(axis=1))
     if worst.size:

@@ -275,6 +275,13 @@ class Scenario:
         lo, hi = self.waypoint_altitude_m
         return self.absolute_z_m(x, y, lo), self.absolute_z_m(x, y, hi)
 
+    def clip_waypoint_z(self, waypoints):
+        """``waypoints`` (..., 3) with every z moved into its band at its (x, y) (``waypoint_z_bounds_m``, C7), in
+        place; returns them."""
+        lo, hi = self.waypoint_z_bounds_m(waypoints[..., 0], waypoints[..., 1])
+        waypoints[..., 2] = np.minimum(np.maximum(waypoints[..., 2], lo), hi)
+        return waypoints
+
     @property
     def ground_range_m(self) -> tuple[float, float]:
         """Bounds (lower, upper) of the reference height: (0, 0) for absolute altitudes; for heights above
