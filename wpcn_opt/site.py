@@ -445,11 +445,9 @@ def build_site(dem, *, home, devices=None, area=None, n_hover_points: int = 20, 
             n_clusters = check_int(clusters, "clusters", lo=1, hi=n_random)
             centres = _random_devices(terrain, local_poly, n_clusters, max_slope, rng)
 
-            def flat_inside(p):
-                gx, gy = terrain.gradient(p[:, 0], p[:, 1])
-                return _inside(local_poly, p) & (np.hypot(gx, gy) < max_slope)
-
-            devices_xy = clustered_points(centres, n_random, rng, flat_inside, what="random devices")
+            devices_xy = clustered_points(centres, n_random, rng,
+                                          lambda p: _flat_inside(terrain, local_poly, max_slope, p),
+                                          what="random devices")
     radio = RadioParams()
     if dev is not None:
         data_mbit = _uniform(dev["data_mbit"], "data_mbit", devices)
@@ -469,6 +467,12 @@ def build_site(dem, *, home, devices=None, area=None, n_hover_points: int = 20, 
                     uav=UAVParams(speed_mps=maximum_range_speed(UAVParams())))
 
 
+def _flat_inside(terrain, poly_xy, max_slope, p) -> np.ndarray:
+    """(k,) bool: the points ``p`` (k, 2) inside the polygon where the ground's slope is below ``max_slope``."""
+    gx, gy = terrain.gradient(p[:, 0], p[:, 1])
+    return _inside(poly_xy, p) & (np.hypot(gx, gy) < max_slope)
+
+
 def _random_devices(terrain, poly_xy, n, max_slope, rng, max_rounds: int = 1000) -> np.ndarray:
     """``n`` points uniform over the polygon where the ground's slope is below ``max_slope``; rejected draws are
     redrawn a batch at a time, so the result depends only on ``rng``'s state."""
@@ -477,8 +481,7 @@ def _random_devices(terrain, poly_xy, n, max_slope, rng, max_rounds: int = 1000)
     for _ in range(max_rounds):
         need = n - have
         p = rng.uniform(lo, hi, size=(max(need, 64), 2))
-        gx, gy = terrain.gradient(p[:, 0], p[:, 1])
-        ok = _inside(poly_xy, p) & (np.hypot(gx, gy) < max_slope)
+        ok = _flat_inside(terrain, poly_xy, max_slope, p)
         kept.append(p[ok][:need])
         have += int(min(ok.sum(), need))
         if have == n:
