@@ -24,9 +24,8 @@ def lifted_waypoints(scenario, hover_points, n_waypoints: int, *, margin_m: floa
     k = check_int(n_waypoints, "n_waypoints", owner="lifted_waypoints", lo=1)
     w = straight_waypoints(hover_points, k, ends)
     ob = scenario.terrain.height(w[..., 0], w[..., 1])
-    w[..., 2] = np.clip(np.maximum(w[..., 2], ob + margin_m + headroom_m),
-                        *scenario.waypoint_z_bounds_m(w[..., 0], w[..., 1]))
-    return w
+    w[..., 2] = np.maximum(w[..., 2], ob + margin_m + headroom_m)
+    return scenario.clip_waypoint_z(w)
 
 
 def staircase_waypoints(scenario, hover_points, n_waypoints: int, *, margin_m: float,
