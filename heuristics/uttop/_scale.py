@@ -117,25 +117,25 @@ def segment_waypoints(scenario, hover_points, K: int, start: int, stop: int,
     need = scenario.clearance_m + dip
 
     def clearance(a, b, w):
-        """Each piece's clearance; on heights above ground also less its shortfall under the ceiling (proven
-        headroom below zero counts as a collision, so the ceiling is repaired and checked like the ground)."""
+        """Each piece's clearance above the ground and its proven headroom under the ceiling (+inf where the
+        ceiling is absolute: the band clip keeps every waypoint, so every piece, under it)."""
         nodes = np.concatenate([a[:, None], w, b[:, None]], axis=1)
         c = segment_clearance_m(terrain, nodes[:, :-1], nodes[:, 1:], spacing_m)
-        if scenario.above_ground:
-            room = piece_headroom_m(scenario, nodes[:, :-1], nodes[:, 1:], spacing_m)
-            c = np.where(room < -CLEARANCE_TOLERANCE_M, np.minimum(c, room), c)
-        return c
+        if not scenario.above_ground:
+            return c, np.full(c.shape, np.inf)
+        return c, piece_headroom_m(scenario, nodes[:, :-1], nodes[:, 1:], spacing_m)
 
     # waypoints held in their altitude band (C7): a leg from the take-off point starts below Zmin
     w = scenario.clip_waypoint_z(straight_waypoints(a, K, b))
-    cl = clearance(a, b, w)
+    cl, head = clearance(a, b, w)
     # an end with less room than the allowance can only be held to clearance_m itself (its hover point is exact)
     room = np.concatenate([a[:, None, 2] - terrain.height(a[:, 0], a[:, 1])[:, None],
                            b[:, None, 2] - terrain.height(b[:, 0], b[:, 1])[:, None]], axis=1)
     thr = np.full(cl.shape, need)
     thr[:, 0] = np.where(room[:, 0] < need, scenario.clearance_m, need)
     thr[:, -1] = np.where(room[:, 1] < need, scenario.clearance_m, need)
-    bad = np.flatnonzero((cl < thr).any(axis=1))
+    # a piece over the ceiling is repaired and checked like one too close to the ground
+    bad = np.flatnonzero(((cl < thr) | (head < -CLEARANCE_TOLERANCE_M)).any(axis=1))
     if bad.size and K >= 2:
         z = cruise_altitude_m(terrain, a[bad], b[bad], above_m=need + DEFAULT_REPAIR_BUFFER_M, spacing_m=spacing_m)
         frac = np.concatenate([[0.0], np.linspace(0.0, 1.0, K)[1:-1], [1.0]]) if K > 2 else np.array([0.0, 1.0])
@@ -161,13 +161,17 @@ def segment_waypoints(scenario, hover_points, K: int, start: int, stop: int,
                                     "times its length clears it.", segment=s, clearance_m=float(cl[bad[i]].min()))
             w[bad[i]] = route
         w[bad] = scenario.clip_waypoint_z(w[bad])
-        cl[bad] = clearance(a[bad], b[bad], w[bad])
-    worst = np.flatnonzero((cl < thr).any(axis=1))
+        cl[bad], head[bad] = clearance(a[bad], b[bad], w[bad])
+    low = (cl < thr).any(axis=1)
+    high = (head < -CLEARANCE_TOLERANCE_M).any(axis=1)
+    worst = np.flatnonzero(low | high)
     if worst.size:
-        s = int(j[worst[0]])
-        what = "from the terrain (or, a negative figure, above the ceiling)" if scenario.above_ground else \
-            "from the terrain"
-        raise RouteNotFound(f"No collision-free route found for segment {s}: it comes {float(cl[worst[0]].min()):.3g} "
-                            f"m {what}, below the clearance margin {scenario.clearance_m:g} m (K = {K}).",
-                            segment=s, clearance_m=float(cl[worst[0]].min()))
+        i = worst[0]
+        s = int(j[i])
+        why = [f"it comes {float(cl[i].min()):.3g} m from the terrain, below the clearance margin "
+               f"{scenario.clearance_m:g} m"] if low[i] else []
+        if high[i]:
+            why.append(f"it rises {float(-head[i].min()):.3g} m above the ceiling of {zmax:g} m above ground")
+        raise RouteNotFound(f"No collision-free route found for segment {s}: {' and '.join(why)} "
+                            f"(K = {K}).", segment=s, clearance_m=float(cl[i].min()))
     return w, cl.min(axis=1)
