@@ -219,8 +219,8 @@ def _local_slopes(rows, n_points: int = LOCAL_POINTS, key: str = "stage_seconds"
 def _markdown(res: dict) -> str:
     lines = ["# City-size scaling of the large path", "",
              f"{res['date']} on {res['machine']} ({res['cores']} cores, Python {res['python']}); one BLAS thread "
-             "per process, each point in a fresh process, run under `nice` beside other work (times are upper "
-             f"figures); load average {res.get('load', '?')} at the start.  "
+             "per process, each point in a fresh process, run beside other work (times are upper figures); "
+             f"load average {res.get('load', '?')} at the start.  "
              f"{', '.join(res.get('repeated_stages', REPEATED_STAGES))}: the best of "
              f"{res.get('stage_repeats', STAGE_REPEATS)} runs in the point's process (the pipeline's own and "
              "repeats on the same input; the first alone pays one-time imports); hover and coverage_bound: the "
