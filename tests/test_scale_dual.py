@@ -105,3 +105,43 @@ def test_the_check_catches_an_infeasible_point_and_the_repair_fixes_it():
     assert t_fixed <= lam_raw * (1 + 1e-8)
     w2, t2, lam2 = exact_dual_point(sets, sc.n_hover_points, lam)
     assert t2 <= lam2 * (1 + 1e-8) and np.all((w2 >= 0) & (w2 <= 1))
+
+
+@pytest.mark.parametrize("per_piece", [37, 1000, 10_000_000])
+def test_the_pieces_products_equal_the_dense_products(monkeypatch, per_piece):
+    """A w, A^T y, the degrees, the set sums and the per-device maxima, computed piece by piece (a piece of
+    ``per_piece`` entries or so, so that most rows fall in pieces of several sets), against the dense 0/1 matrix."""
+    import wpcn_opt.heuristics.upaop._scale_dual as sd
+
+    monkeypatch.setattr(sd, "_ENTRIES_AT_ONCE", per_piece)
+    sc = Scenario.large(600, 6, area_m=500.0, n_clusters=5, seed=4)
+    sets = exact_disc_sets(sc.devices_m, _bound_radius_m(sc))
+    assert per_piece > 1000 or len(sets._row_chunks()) > 3
+    dense = np.zeros((sets.n_sets, sets.n_devices))
+    rows = np.repeat(np.arange(sets.n_sets), np.diff(sets.indptr))
+    dense[rows, sets.indices] = 1.0
+    assert dense.sum() == sets.indices.size           # no device twice in a set
+    rng = np.random.default_rng(0)
+    w, y = rng.random(sets.n_devices), rng.random(sets.n_sets)
+    np.testing.assert_allclose(sets.dot(w), dense @ w, rtol=1e-5)
+    np.testing.assert_allclose(sets.tdot(y), dense.T @ y, rtol=1e-5)
+    np.testing.assert_array_equal(sets.degrees(), dense.sum(axis=0))
+    np.testing.assert_allclose(sets.sums(w), dense @ w, rtol=1e-12)
+    s = rng.random(sets.n_sets)
+    np.testing.assert_array_equal(sets.largest_holding(s), np.where(dense > 0, s[:, None], -np.inf).max(axis=0))
+
+
+def test_the_dual_point_does_not_depend_on_the_pieces(monkeypatch):
+    """The first-order method and the fitting rounds give the same point, bit for bit, whether the sets' products
+    run in one piece or in many (the sums are accumulated in the order of the sets either way)."""
+    import wpcn_opt.heuristics.upaop._scale_dual as sd
+
+    sc = Scenario.large(600, 6, area_m=500.0, n_clusters=5, seed=4)
+    found = []
+    for per_piece in (10_000_000, 53):
+        monkeypatch.setattr(sd, "_ENTRIES_AT_ONCE", per_piece)
+        sets = exact_disc_sets(sc.devices_m, _bound_radius_m(sc))
+        found.append(exact_dual_point(sets, sc.n_hover_points, 12.0, iterations=30))
+        assert (per_piece > 1000) == (len(sets._row_chunks()) == 1)
+    (w1, t1, lam1), (w2, t2, lam2) = found
+    assert np.array_equal(w1, w2) and (t1, lam1) == (t2, lam2)

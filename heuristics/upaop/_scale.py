@@ -347,10 +347,13 @@ def _component_bound(sc: Scenario, m: int, rho: float, w_grid: np.ndarray, t_gri
     # the smaller ones: one program over their sets, block diagonal, so its dual is every component's own
     lp_rows = np.flatnonzero(exact[label])
     inc_all = None
-    if lp_rows.size:
-        inc = sparse.csr_matrix((np.ones(sets.indices.size, dtype=bool), sets.indices, sets.indptr),
-                                shape=(sets.n_sets, n))
-        inc_all = inc[np.flatnonzero(exact[set_label])][:, lp_rows]
+    if lp_rows.size:     # their sets' entries alone are gathered (never a copy of every set's)
+        rows = np.flatnonzero(exact[set_label])
+        size = np.diff(sets.indptr)[rows]
+        ptr = np.concatenate([[0], np.cumsum(size)])
+        take = np.repeat(sets.indptr[rows] - ptr[:-1], size) + np.arange(ptr[-1])
+        inc = sparse.csr_matrix((np.ones(take.size, dtype=bool), sets.indices[take], ptr), shape=(rows.size, n))
+        inc_all = inc[:, lp_rows]
     del sets
 
     def total(lam):

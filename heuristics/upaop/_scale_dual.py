@@ -84,38 +84,63 @@ class DiscSets:
             out[rows] = np.add.reduceat(w[self.indices[lo:hi]], self.indptr[rows.start:rows.stop] - lo)
         return out
 
-    def matrices(self):
-        """(A, A^T): the 0/1 set x device matrix and its transpose, float32 CSR (the iterations' fast products;
-        ``sums`` is the float64 check), built once.  Both share one array of ones and A shares ``indices``; the
-        transpose is sorted with one-byte data, so building it adds one int32 array, not a float32 copy of the
-        data besides (at 400 million entries that copy, 1.6 GB, took a dense field's bound over 8 GB)."""
+    def _blocks(self):
+        """(ones, [(rows, lo, hi, ptr)]): the 0/1 set x device matrix as float32 CSR pieces, one per row slice of
+        ``_row_chunks`` (entries ``indices[lo:hi]``, int32 row pointers ``ptr``), built once.  The pieces share
+        ``indices`` and one array of ones ``_ENTRIES_AT_ONCE`` or so long, so they add O(``_ENTRIES_AT_ONCE``) memory
+        whatever the field's density: no float copy of the entries and no transpose is ever built (at 400 million
+        entries those took a dense field's bound over 8 GB).  Products by scipy's sparse kernels directly, which
+        accumulate into their output: a ``csr_matrix`` of a slice would copy it."""
         cache = getattr(self, "_cache", None)
         if cache is None:
-            from scipy import sparse
-
-            shape = (self.n_sets, self.n_devices)
-            t8 = sparse.csr_matrix((np.ones(self.indices.size, dtype=np.int8), self.indices, self.indptr),
-                                   shape=shape, copy=False).T.tocsr()
-            at_indices, at_indptr = t8.indices, t8.indptr
-            del t8
-            ones = np.ones(self.indices.size, dtype=np.float32)
-            a = sparse.csr_matrix((ones, self.indices, self.indptr), shape=shape, copy=False)
-            at = sparse.csr_matrix((ones, at_indices, at_indptr), shape=shape[::-1], copy=False)
-            cache = (a, at)
+            pieces = []
+            for rows in self._row_chunks():
+                lo, hi = int(self.indptr[rows.start]), int(self.indptr[rows.stop])
+                pieces.append((rows, lo, hi, (self.indptr[rows.start:rows.stop + 1] - lo).astype(np.int32)))
+            widest = max((hi - lo for _, lo, hi, _ in pieces), default=0)
+            cache = (np.ones(widest, dtype=np.float32), pieces)
             object.__setattr__(self, "_cache", cache)
         return cache
 
+    def dot(self, w: np.ndarray) -> np.ndarray:
+        """A w: each set's sum of ``w``, float32 (the iterations' fast product; ``sums`` is the float64 check)."""
+        from scipy.sparse._sparsetools import csr_matvec
+
+        w = np.ascontiguousarray(w, dtype=np.float32)
+        ones, pieces = self._blocks()
+        out = np.zeros(self.n_sets, dtype=np.float32)
+        for rows, lo, hi, ptr in pieces:
+            csr_matvec(rows.stop - rows.start, self.n_devices, ptr, self.indices[lo:hi], ones[:hi - lo], w, out[rows])
+        return out
+
+    def tdot(self, y: np.ndarray) -> np.ndarray:
+        """A^T y: each device's sum of ``y`` over the sets holding it, float32, accumulated piece after piece in the
+        order of the sets (the same sums, in the same order, as a product by the transpose)."""
+        from scipy.sparse._sparsetools import csc_matvec
+
+        y = np.ascontiguousarray(y, dtype=np.float32)
+        ones, pieces = self._blocks()
+        out = np.zeros(self.n_devices, dtype=np.float32)
+        for rows, lo, hi, ptr in pieces:
+            csc_matvec(self.n_devices, rows.stop - rows.start, ptr, self.indices[lo:hi], ones[:hi - lo], y[rows], out)
+        return out
+
+    def degrees(self) -> np.ndarray:
+        """Per device: the number of sets holding it (int64)."""
+        out = np.zeros(self.n_devices, dtype=np.int64)
+        for rows in self._row_chunks():
+            out += np.bincount(self.indices[self.indptr[rows.start]:self.indptr[rows.stop]], minlength=self.n_devices)
+        return out
+
     def largest_holding(self, sums: np.ndarray) -> np.ndarray:
-        """Per device: the largest of ``sums`` over the sets holding it (every device is in one)."""
-        at = self.matrices()[1]
+        """Per device: the largest of ``sums`` over the sets holding it (every device is in one), gathered piece by
+        piece (``np.maximum.at``), in the dtype of ``sums``."""
         sums = np.asarray(sums)
-        out = np.empty(self.n_devices, dtype=sums.dtype)
-        cuts = np.searchsorted(at.indptr, np.arange(0, int(at.indptr[-1]), _ENTRIES_AT_ONCE), side="right") - 1
-        cuts = np.unique(np.append(cuts, self.n_devices))
-        for a, b in zip(cuts[:-1], cuts[1:]):
-            if b > a:
-                lo, hi = at.indptr[a], at.indptr[b]
-                out[a:b] = np.maximum.reduceat(sums[at.indices[lo:hi]], at.indptr[a:b] - lo)
+        out = np.full(self.n_devices, -np.inf, dtype=sums.dtype)
+        size = np.diff(self.indptr)
+        for rows in self._row_chunks():
+            lo, hi = self.indptr[rows.start], self.indptr[rows.stop]
+            np.maximum.at(out, self.indices[lo:hi], np.repeat(sums[rows], size[rows]))
         return out
 
 
@@ -224,7 +249,7 @@ def exact_disc_sets(devices_m: np.ndarray, radius_m: float, *, block: int = EXAC
     del ckey, sub, ccell
     r2 = r * r
     offsets = np.arange(-2, 3)
-    pieces, lengths = [], []
+    batches, pieces, pending, lengths = [], [], 0, []
     for g, a, b in zip(cells, starts, ends):
         gx, gy = divmod(int(g), ny)
         lo = np.searchsorted(dkey, (gx + offsets) * ny + gy - 2)
@@ -246,8 +271,22 @@ def exact_disc_sets(devices_m: np.ndarray, radius_m: float, *, block: int = EXAC
             rows, cols = np.nonzero(m)
             pieces.append(dorder[ids[cols]].astype(np.int32))
             lengths.append(np.bincount(rows, minlength=len(m)))
+            pending += len(cols)
+            if pending >= _ENTRIES_AT_ONCE:     # blocks' entries join in batches, each freed once copied below
+                batches.append(np.concatenate(pieces))
+                pieces, pending = [], 0
+    if pieces:
+        batches.append(np.concatenate(pieces))
+    del pieces
     lengths = np.concatenate(lengths) if lengths else np.zeros(0, dtype=np.int64)
-    indices = np.concatenate(pieces) if pieces else np.zeros(0, dtype=np.int32)
+    # one array of the entries, filled batch by batch (each freed once copied): the entries are held about once,
+    # never twice as a concatenation of every block would
+    indices = np.empty(int(lengths.sum()), dtype=np.int32)
+    at = 0
+    for k, batch in enumerate(batches):
+        indices[at:at + batch.size] = batch
+        at += batch.size
+        batches[k] = batch = None
     indptr = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
     return DiscSets(indptr=indptr, indices=indices, n_devices=n, n_candidates=len(cand))
 
@@ -267,17 +306,16 @@ def fitted_dual_point(sets: DiscSets, lam: float, *, rounds: int = EXACT_DUAL_FI
     From ``w`` (default ``w_i = min(1, lam / D_i)``, ``D_i`` the largest set holding device i), ``rounds`` of
     ``w_i <- min(1, w_i lam / max_{S ∋ i} w(S))``: a set S then sums at most ``sum_{i in S} w_i lam / w(S) = lam``,
     so one round makes any point feasible, and later rounds raise devices whose sets all have room.  The rounds
-    use the float32 products of ``DiscSets.matrices``, the last one float64 sums."""
+    use the float32 products of ``DiscSets.dot``, the last one float64 sums."""
     n = sets.n_devices
     if sets.n_sets == 0 or lam <= 0:
         return np.zeros(n), 0.0
-    a = sets.matrices()[0]
     if w is None:
         d = sets.largest_holding(np.diff(sets.indptr).astype(np.float32))
         w = np.minimum(1.0, lam / np.maximum(d, 1.0))
     w = np.asarray(w, dtype=np.float32)
     for _ in range(rounds - 1):
-        w = np.minimum(np.float32(1.0), w * np.float32(lam) / np.maximum(sets.largest_holding(a @ w), 1e-30))
+        w = np.minimum(np.float32(1.0), w * np.float32(lam) / np.maximum(sets.largest_holding(sets.dot(w)), 1e-30))
     w = w.astype(float)
     if rounds > 0:   # the last round in float64, so that the point is feasible to rounding
         w = np.minimum(1.0, w * lam / np.maximum(sets.largest_holding(sets.sums(w)), 1e-300))
@@ -293,20 +331,19 @@ def pdhg_dual_point(sets: DiscSets, m: int, lam: float, w: np.ndarray, *, iterat
 
     with one multiplier y_S >= 0 per set: steps ``1 / (omega deg_i)`` for w_i (deg_i the sets holding device i),
     ``1 / (omega C)`` for lam (C sets) and ``omega / (|S| + 1)`` for y_S.  Started at (``w``, ``lam``), y = 0.
-    In float32 (``DiscSets.matrices``); the point it returns need not be feasible: ``fitted_dual_point`` repairs
-    it, ``largest_set_sum`` checks it in float64."""
-    a, at = sets.matrices()
+    In float32 (``DiscSets.dot``, ``DiscSets.tdot``); the point it returns need not be feasible:
+    ``fitted_dual_point`` repairs it, ``largest_set_sum`` checks it in float64."""
     f32 = np.float32
     w = np.asarray(w, dtype=f32).copy()
     size = np.diff(sets.indptr).astype(f32)
-    deg = np.maximum(np.diff(at.indptr).astype(f32), f32(1.0))
+    deg = np.maximum(sets.degrees().astype(f32), f32(1.0))
     tau, sigma = f32(1.0) / (f32(omega) * deg), f32(omega) / (size + f32(1.0))
     tau_lam = 1.0 / (omega * max(sets.n_sets, 1))
     y = np.zeros(sets.n_sets, dtype=f32)
     for _ in range(iterations):
-        w_new = np.clip(w + tau * (f32(1.0) - at @ y), f32(0.0), f32(1.0))
+        w_new = np.clip(w + tau * (f32(1.0) - sets.tdot(y)), f32(0.0), f32(1.0))
         lam_new = max(0.0, lam + tau_lam * (float(y.sum(dtype=float)) - m))
-        y = np.maximum(f32(0.0), y + sigma * (a @ (f32(2.0) * w_new - w) - f32(2.0 * lam_new - lam)))
+        y = np.maximum(f32(0.0), y + sigma * (sets.dot(f32(2.0) * w_new - w) - f32(2.0 * lam_new - lam)))
         w, lam = w_new, lam_new
     return w.astype(float), lam
 
