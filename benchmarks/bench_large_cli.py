@@ -12,8 +12,9 @@ from ``os.wait4``.  The checks: the evaluation of the written plan gives the pla
 the separate ``bound`` command proves, and the verification passes.  The defaults are the issue's largest size
 with a seed and cluster layout other than the scaling benchmark's (seed 0, 1000 clusters).
 
-Results: benchmarks/results/large_cli.{md,json}.
-Run (timings): flock /tmp/bench.lock python benchmarks/bench_large_cli.py [--devices 100000 ...]
+Results: benchmarks/results/large_cli.{md,json} (``--name``: another file name, so that several layouts' results
+stand side by side).
+Run (timings): flock /tmp/bench.lock python benchmarks/bench_large_cli.py [--devices 100000 ...] [--name NAME]
 """
 
 from __future__ import annotations
@@ -57,6 +58,8 @@ def main(argv=None) -> int:
     ap.add_argument("--area", type=float, default=5000.0)
     ap.add_argument("--clusters", type=int, default=700)
     ap.add_argument("--seed", type=int, default=3)
+    ap.add_argument("--name", default="large_cli",
+                    help="results file name in benchmarks/results, without .md or .json (default: %(default)s)")
     ap.add_argument("--keep", default=None, help="keep the files in this folder (default: a temporary one)")
     args = ap.parse_args(argv)
     work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="wpcn-large-cli-"))
@@ -92,8 +95,8 @@ def main(argv=None) -> int:
               "paper4": {"seconds": runs["paper-4"]["seconds"], "stage_seconds": p4["stage_seconds"],
                          "f1": p4["covered_devices"], "bound": p4["coverage_bound"]}}
     OUT.mkdir(exist_ok=True)
-    write_json_atomic(OUT / "large_cli.json", result)
-    write_text_atomic(OUT / "large_cli.md", render(result))
+    write_json_atomic(OUT / f"{args.name}.json", result)
+    write_text_atomic(OUT / f"{args.name}.md", render(result))
     if not args.keep:
         shutil.rmtree(work, ignore_errors=True)
     print(render(result))

@@ -144,6 +144,28 @@ class DiscSets:
         return out
 
 
+def _events_by_owner_and_angle(owner: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """int32 order of the events (event e on the circle of ``owner[e % len(owner)]`` at ``angle[e]``) by owner, then
+    angle: the stable sort of the key ``owner * 8 + angle`` (angles below 2 pi < 8, so owners never interleave),
+    sorted a range of owners at a time, ``_WALK_CHUNK`` events or so, so that the key and the sort's int64 work
+    arrays are never held for every event at once.  The same order as one sort of every key."""
+    n_dir = len(owner)
+    order = np.empty(len(angle), dtype=np.int32)
+    if n_dir == 0:
+        return order
+    per_device = np.cumsum(2 * np.bincount(owner))
+    cuts = np.unique(np.searchsorted(per_device, np.arange(0, per_device[-1], _WALK_CHUNK), side="right"))
+    bounds = np.append(cuts, len(per_device))
+    done = 0
+    for d0, d1 in zip(bounds[:-1], bounds[1:]):
+        j = np.flatnonzero((owner >= d0) & (owner < d1))
+        events = np.concatenate([j, j + n_dir])         # ascending: ties keep the order of one sort of every key
+        key = np.concatenate([owner[j], owner[j]]) * 8.0 + angle[events]
+        order[done:done + events.size] = events[np.argsort(key, kind="stable")]
+        done += events.size
+    return order
+
+
 def maximal_disc_centres(devices_m: np.ndarray, radius_m: float) -> np.ndarray:
     """(C, 2) centres of discs of radius ``radius_m`` whose device sets include every maximal one: every disc
     (centred anywhere) holds a subset of the devices within ``radius_m`` + ``EXACT_BOUND_RADIUS_SLACK_M`` of one
@@ -175,11 +197,17 @@ def maximal_disc_centres(devices_m: np.ndarray, radius_m: float) -> np.ndarray:
     # event n_dir + j.  Memory: int32 indices, each temporary freed once used (events number 4 x pairs)
     n_dir = 2 * n_pairs
     owner = np.concatenate([first_dev, second_dev])
-    angle = np.concatenate([phi - half, phi + np.pi - half, phi + half, phi + np.pi + half]) % (2 * np.pi)
-    order = np.argsort(np.concatenate([owner, owner]) * 8.0 + angle, kind="stable").astype(np.int32)
+    del first_dev, second_dev
+    n_ev = 2 * n_dir
+    angle = np.empty(n_ev)      # start events phi - half (a's circle), phi + pi - half (b's), then the ends
+    np.subtract(phi, half, out=angle[:n_pairs])
+    np.subtract(np.add(phi, np.pi, out=angle[n_pairs:n_dir]), half, out=angle[n_pairs:n_dir])
+    np.add(phi, half, out=angle[n_dir:n_dir + n_pairs])
+    np.add(np.add(phi, np.pi, out=angle[n_dir + n_pairs:]), half, out=angle[n_dir + n_pairs:])
+    np.remainder(angle, 2 * np.pi, out=angle)
+    order = _events_by_owner_and_angle(owner, angle)
     sorted_angle = angle[order]
     del angle
-    n_ev = len(order)
     sorted_owner = owner[order % n_dir]
     nxt = np.arange(1, n_ev + 1, dtype=np.int32)
     last = np.append(sorted_owner[1:] != sorted_owner[:-1], True) if n_ev else np.zeros(0, dtype=bool)
