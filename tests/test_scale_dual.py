@@ -145,3 +145,19 @@ def test_the_dual_point_does_not_depend_on_the_pieces(monkeypatch):
         assert (per_piece > 1000) == (len(sets._row_chunks()) == 1)
     (w1, t1, lam1), (w2, t2, lam2) = found
     assert np.array_equal(w1, w2) and (t1, lam1) == (t2, lam2)
+
+
+@pytest.mark.parametrize("per_chunk", [1, 7, 10_000])
+def test_the_events_sorted_a_range_of_owners_at_a_time_are_one_sort(monkeypatch, per_chunk):
+    """The face walk's event order, sorted a range of owners at a time, equals one stable sort of every key,
+    ties (equal angles on one circle) included."""
+    from wpcn_opt.heuristics.upaop import _scale_dual as sd
+
+    rng = np.random.default_rng(5)
+    owner = rng.integers(0, 40, 300).astype(np.int32)
+    owner[owner == 3] = 39                                             # a device without events
+    angle = np.round(rng.uniform(0, 2 * np.pi, 600), 1)                # many exact ties
+    monkeypatch.setattr(sd, "_WALK_CHUNK", per_chunk)
+    got = sd._events_by_owner_and_angle(owner, angle)
+    want = np.argsort(np.concatenate([owner, owner]) * 8.0 + angle, kind="stable")
+    assert got.dtype == np.int32 and np.array_equal(got, want)
