@@ -208,12 +208,18 @@ def maximal_disc_centres(devices_m: np.ndarray, radius_m: float) -> np.ndarray:
     order = _events_by_owner_and_angle(owner, angle)
     sorted_angle = angle[order]
     del angle
-    sorted_owner = owner[order % n_dir]
+    sorted_owner = np.empty(n_ev, dtype=np.int32)
+    for c0 in range(0, n_ev, _WALK_CHUNK):          # in chunks: no event-long temporaries beside the arrays kept
+        sl = slice(c0, c0 + _WALK_CHUNK)
+        sorted_owner[sl] = owner[order[sl] % n_dir]
     nxt = np.arange(1, n_ev + 1, dtype=np.int32)
     last = np.append(sorted_owner[1:] != sorted_owner[:-1], True) if n_ev else np.zeros(0, dtype=bool)
     nxt[last] = np.searchsorted(sorted_owner, sorted_owner[last])      # cyclic: back to the owner's first
     del sorted_owner, last
-    tie = ((sorted_angle[nxt % max(n_ev, 1)] - sorted_angle) % (2 * np.pi)) < _TIE_RAD if n_ev else nxt > 0
+    tie = np.empty(n_ev, dtype=bool)
+    for c0 in range(0, n_ev, _WALK_CHUNK):
+        sl = slice(c0, c0 + _WALK_CHUNK)
+        tie[sl] = ((sorted_angle[nxt[sl] % max(n_ev, 1)] - sorted_angle[sl]) % (2 * np.pi)) < _TIE_RAD
     del sorted_angle
     pos = np.empty(n_ev, dtype=np.int32)
     pos[order] = np.arange(n_ev, dtype=np.int32)
