@@ -161,3 +161,18 @@ def test_the_events_sorted_a_range_of_owners_at_a_time_are_one_sort(monkeypatch,
     got = sd._events_by_owner_and_angle(owner, angle)
     want = np.argsort(np.concatenate([owner, owner]) * 8.0 + angle, kind="stable")
     assert got.dtype == np.int32 and np.array_equal(got, want)
+
+
+def test_denser_sets_try_fewer_start_multipliers(monkeypatch):
+    """Beyond ``EXACT_DUAL_START_ENTRIES`` entries per multiplier the fitted start is tried at fewer multipliers,
+    the middle one kept longest; the point stays checked."""
+    import wpcn_opt.heuristics.upaop._scale_dual as sd
+
+    assert sd._start_factors(10**6) == (0.8, 0.9, 1.0)
+    assert sd._start_factors(600_000_000) == (0.8, 0.9)
+    assert sd._start_factors(800_000_000) == (0.9,)
+    sc = Scenario.large(300, 5, area_m=500.0, n_clusters=6, seed=2)
+    sets = exact_disc_sets(sc.devices_m, _bound_radius_m(sc))
+    monkeypatch.setattr(sd, "EXACT_DUAL_START_ENTRIES", int(sets.indptr[-1]))
+    w, t, lam = exact_dual_point(sets, sc.n_hover_points, 10.0, iterations=0)
+    assert lam == 0.9 * 10.0 and t <= lam * (1 + 1e-8)

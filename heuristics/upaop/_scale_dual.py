@@ -20,8 +20,8 @@ from ._cover import EXACT_BOUND_RADIUS_SLACK_M
 
 __all__ = ["DiscSets", "maximal_disc_centres", "exact_disc_sets", "fitted_dual_point", "pdhg_dual_point",
            "exact_dual_point", "largest_set_sum", "EXACT_DUAL_BLOCK", "EXACT_DUAL_FIT_ROUNDS",
-           "EXACT_DUAL_START_FACTORS", "EXACT_DUAL_ITERATIONS", "EXACT_DUAL_ENTRY_ITERATIONS",
-           "EXACT_DUAL_OMEGA"]
+           "EXACT_DUAL_START_FACTORS", "EXACT_DUAL_START_ENTRIES", "EXACT_DUAL_ITERATIONS",
+           "EXACT_DUAL_ENTRY_ITERATIONS", "EXACT_DUAL_OMEGA"]
 
 #: centres whose sets are computed at once (a block's distance table is block x nearby devices, a few MB)
 EXACT_DUAL_BLOCK = 256
@@ -31,6 +31,11 @@ EXACT_DUAL_FIT_ROUNDS = 10
 #: multipliers the fitted start is tried at, as factors of the grid bound's multiplier (the exact sets are smaller
 #: discs, so the best one is lower; seed-0 field of 10,000 devices: 5940 at 0.9, 5970 at 1.0, 6035 at 1.1)
 EXACT_DUAL_START_FACTORS = (0.8, 0.9, 1.0)
+#: most set entries x start multipliers tried (each costs ``EXACT_DUAL_FIT_ROUNDS`` passes over the entries: 31 s
+#: at 401 million entries, seed 1 / 700 clusters, where the middle one was best, 53,997 against 54,200 at 0.8 and
+#: 54,158 at 1.0): every factor up to 500 million entries, beyond that the middle one and the one below it, and
+#: beyond 750 million the middle one alone (docs/scale.md)
+EXACT_DUAL_START_ENTRIES = 1_500_000_000
 #: iterations of the primal-dual method (docs/scale.md): on the seed-0 field of 10,000 devices (1.6 km, M = 100)
 #: the bound is 5719 after 100, 5705 after 200, 5696 after 400, 5687 after 800 (fitted start 5946, grid 6046);
 #: about 0.2 s each at N = 100,000 (49 million set entries)
@@ -382,12 +387,24 @@ def pdhg_dual_point(sets: DiscSets, m: int, lam: float, w: np.ndarray, *, iterat
     return w.astype(float), lam
 
 
+def _start_factors(entries: int) -> tuple[float, ...]:
+    """The factors of ``EXACT_DUAL_START_FACTORS`` tried on sets of ``entries`` entries: as many as
+    ``EXACT_DUAL_START_ENTRIES`` allows (at least one), the middle one first, then its neighbours below and above;
+    in the order of ``EXACT_DUAL_START_FACTORS``."""
+    factors = EXACT_DUAL_START_FACTORS
+    k = max(1, min(len(factors), EXACT_DUAL_START_ENTRIES // max(entries, 1)))
+    mid = len(factors) // 2
+    keep = sorted(sorted(range(len(factors)), key=lambda i: (abs(i - mid), i))[:k])
+    return tuple(factors[i] for i in keep)
+
+
 def exact_dual_point(sets: DiscSets, m: int, lam_start: float, *, iterations: int = EXACT_DUAL_ITERATIONS,
                      ) -> tuple[np.ndarray, float, float]:
     """(w, t, lam): a checked dual point of the sets for ``m`` discs (``t`` its largest set sum, recomputed), and the
     multiplier it was fitted at.  The fitted point at the best of ``lam_start`` x ``EXACT_DUAL_START_FACTORS``
-    starts ``pdhg_dual_point``; its result is repaired by ``fitted_dual_point`` at the method's multiplier, and the
-    better (by ``m t + sum (1 - w)``) of the two points is returned."""
+    (fewer of them on denser sets: ``_start_factors``) starts ``pdhg_dual_point``; its result is repaired by
+    ``fitted_dual_point`` at the method's multiplier, and the better (by ``m t + sum (1 - w)``) of the two points is
+    returned."""
     n = sets.n_devices
     if sets.n_sets == 0 or lam_start <= 0:
         return np.zeros(n), 0.0, 0.0
@@ -396,7 +413,7 @@ def exact_dual_point(sets: DiscSets, m: int, lam_start: float, *, iterations: in
         return m * t + n - float(w.sum())
 
     starts = []
-    for f in EXACT_DUAL_START_FACTORS:
+    for f in _start_factors(int(sets.indptr[-1])):
         w, t = fitted_dual_point(sets, f * lam_start)
         starts.append((value(w, t), f * lam_start, w, t))
     best_value, lam0, w0, t0 = min(starts, key=lambda s: s[0])
