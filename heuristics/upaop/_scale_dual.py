@@ -91,7 +91,7 @@ class DiscSets:
 
     def _blocks(self):
         """(ones, [(rows, lo, hi, ptr)]): the 0/1 set x device matrix as float32 CSR pieces, one per row slice of
-        ``_row_chunks`` (entries ``indices[lo:hi]``, int32 row pointers ``ptr``), built once.  The pieces share
+        ``_row_chunks`` (entries ``indices[lo:hi]``, row pointers ``ptr`` of their type), built once.  The pieces share
         ``indices`` and one array of ones ``_ENTRIES_AT_ONCE`` or so long, so they add O(``_ENTRIES_AT_ONCE``) memory
         whatever the field's density: no float copy of the entries and no transpose is ever built (at 400 million
         entries those took a dense field's bound over 8 GB).  Products by scipy's sparse kernels directly, which
@@ -101,7 +101,8 @@ class DiscSets:
             pieces = []
             for rows in self._row_chunks():
                 lo, hi = int(self.indptr[rows.start]), int(self.indptr[rows.stop])
-                pieces.append((rows, lo, hi, (self.indptr[rows.start:rows.stop + 1] - lo).astype(np.int32)))
+                ptr = (self.indptr[rows.start:rows.stop + 1] - lo).astype(self.indices.dtype)   # the kernels' one type
+                pieces.append((rows, lo, hi, ptr))
             widest = max((hi - lo for _, lo, hi, _ in pieces), default=0)
             cache = (np.ones(widest, dtype=np.float32), pieces)
             object.__setattr__(self, "_cache", cache)
