@@ -176,3 +176,28 @@ def test_denser_sets_try_fewer_start_multipliers(monkeypatch):
     monkeypatch.setattr(sd, "EXACT_DUAL_START_ENTRIES", int(sets.indptr[-1]))
     w, t, lam = exact_dual_point(sets, sc.n_hover_points, 10.0, iterations=0)
     assert lam == 0.9 * 10.0 and t <= lam * (1 + 1e-8)
+
+
+@pytest.mark.parametrize("cap", ["pairs", "entries"])
+def test_a_field_too_dense_for_the_exact_sets_keeps_a_valid_bound(monkeypatch, cap):
+    """Beyond ``EXACT_SETS_MAX_PAIRS`` pairs or ``EXACT_SETS_MAX_ENTRIES`` set entries the large components keep
+    the grid's point (no exact sets are held), the small ones their exact programs: never below the optimum."""
+    import wpcn_opt.heuristics.upaop._scale as scale
+    import wpcn_opt.heuristics.upaop._scale_dual as sd
+
+    sc = Scenario.large(400, 8, area_m=500.0, n_clusters=8, seed=3)
+    full = coverage_dual_bound(sc, lp_max_candidates=2000)
+    assert 0 < full.lp_devices < sc.n_devices and full.sets_devices > 0
+    monkeypatch.setattr(scale, "EXACT_SETS_MAX_PAIRS" if cap == "pairs" else "EXACT_SETS_MAX_ENTRIES", 10)
+    assert sd.exact_disc_sets(sc.devices_m, full.radius_m, max_entries=10) is None
+    assert sd.exact_disc_sets(sc.devices_m, full.radius_m, max_entries=10**9) is not None
+    dense = coverage_dual_bound(sc, lp_max_candidates=2000)
+    assert dense.sets_devices == 0 and dense.lp_devices == full.lp_devices
+    assert 259 <= full.bound <= dense.bound <= dense.grid_bound == full.grid_bound   # 259: the certified optimum
+    for seed in range(3):     # every component on the grid's point: still at least the brute-force optimum
+        tiny = _tiny(seed)
+        b = coverage_dual_bound(tiny, lp_max_candidates=1)
+        pts = tiny.devices_m[:, :2]
+        sets = [frozenset(np.flatnonzero(((pts - c) ** 2).sum(1) <= (b.radius_m + 1e-6) ** 2))
+                for c in disc_candidates(pts, b.radius_m)]
+        assert max(len(a | c) for a, c in combinations(sets, 2)) <= b.bound <= b.grid_bound

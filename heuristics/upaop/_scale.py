@@ -82,6 +82,12 @@ LP_LAMBDA_RANGE = (0.4, 1.2)
 #: multipliers evaluated by the golden-section search (each solves every component's program once); on the
 #: benchmark's field of 1000 devices 8 give 663, a grid of 12 gave 663 too
 LP_LAMBDA_EVALUATIONS = 8
+#: most pairs of devices closer than 2 rho for the exact disc sets' face walk (about 110 bytes a pair while it runs:
+#: 4 GB at 33.5 million, seed 9 / 150 clusters); a denser field's large components keep the grid's point
+EXACT_SETS_MAX_PAIRS = 40_000_000
+#: most entries of the exact disc sets (int32, 4 bytes each: 5.6 GB at 1.39 billion, seed 9 / 150 clusters, whose
+#: plan peaked at 6.1 GB); beyond, the large components keep the grid's point (docs/scale.md)
+EXACT_SETS_MAX_ENTRIES = 1_500_000_000
 #: rounds of swaps after the greedy placement (each tries every hover point once); on the benchmark's field of
 #: 1000 devices f1 is 617 after none, 632 after one, 634 after two, 638 after four (docs/scale.md)
 GREEDY_SWAP_ROUNDS = 2
@@ -315,7 +321,8 @@ def _component_bound(sc: Scenario, m: int, rho: float, w_grid: np.ndarray, t_gri
     maximal disc sets (``exact_disc_sets``: every disc's devices lie in one); each of the rest the better of the
     grid's point ``w_grid`` (largest disc sum ``t_grid``), scaled by ``min(1, lam / t_grid)``, and the checked
     dual point on its exact disc sets (``exact_dual_point``, largest set sum ``t_c``), scaled by
-    ``min(1, lam / t_c)``.  ``lam``: a golden-section search (``LP_LAMBDA_RANGE``)."""
+    ``min(1, lam / t_c)``; on a field too dense for the exact sets (``EXACT_SETS_MAX_PAIRS``,
+    ``EXACT_SETS_MAX_ENTRIES``) the grid's point alone.  ``lam``: a golden-section search (``LP_LAMBDA_RANGE``)."""
     from scipy import sparse
     from scipy.sparse.csgraph import connected_components
 
@@ -329,31 +336,42 @@ def _component_bound(sc: Scenario, m: int, rho: float, w_grid: np.ndarray, t_gri
     n_cand = np.bincount(label, minlength=n_comp) + 2 * np.bincount(label[pairs[:, 0]], minlength=n_comp)
     exact = n_cand <= max_candidates
     grid_rows = ~exact[label]
+    n_pairs = len(pairs)
     del pairs, graph     # the device pairs of a dense field (hundreds of MB) are not needed beside the sets
-    # every component's maximal disc sets at once (they never straddle two components)
-    sets = exact_disc_sets(dev, rho)
-    set_label = label[sets.indices[sets.indptr[:-1]]]
+    lp_rows = np.flatnonzero(exact[label])
+    # every component's maximal disc sets at once (they never straddle two components), unless the field is too
+    # dense for them (EXACT_SETS_MAX_PAIRS, EXACT_SETS_MAX_ENTRIES): then the small components' sets alone, and
+    # the large components keep the grid's point
+    sets = exact_disc_sets(dev, rho, max_entries=EXACT_SETS_MAX_ENTRIES) if n_pairs <= EXACT_SETS_MAX_PAIRS else None
     # the larger components: per component, the sums of the grid's point and of the exact sets' point (fitted on
     # every device, so that its multiplier is the whole field's), and the latter's largest set sum (checked)
     big_label = label[grid_rows]
     grid_sum = np.bincount(big_label, weights=w_grid[grid_rows], minlength=n_comp)
     sets_sum, sets_t = np.zeros(n_comp), np.full(n_comp, np.inf)
-    if grid_rows.any():
-        w_sets, _, _ = exact_dual_point(sets, m, lam_grid, iterations=exact_iterations)
-        sets_t = np.zeros(n_comp)
-        np.maximum.at(sets_t, set_label, sets.sums(w_sets))
-        sets_t = sets_t * (1 + 1e-9) + 1e-12
-        sets_sum = np.bincount(big_label, weights=w_sets[grid_rows], minlength=n_comp)
     # the smaller ones: one program over their sets, block diagonal, so its dual is every component's own
-    lp_rows = np.flatnonzero(exact[label])
     inc_all = None
-    if lp_rows.size:     # their sets' entries alone are gathered (never a copy of every set's)
-        rows = np.flatnonzero(exact[set_label])
-        size = np.diff(sets.indptr)[rows]
-        ptr = np.concatenate([[0], np.cumsum(size)])
-        take = np.repeat(sets.indptr[rows] - ptr[:-1], size) + np.arange(ptr[-1])
-        inc = sparse.csr_matrix((np.ones(take.size, dtype=bool), sets.indices[take], ptr), shape=(rows.size, n))
-        inc_all = inc[:, lp_rows]
+    if sets is None:     # too dense: the small components' sets alone (local device indices, as lp_rows)
+        if lp_rows.size:
+            sub = exact_disc_sets(dev[lp_rows], rho)
+            inc_all = sparse.csr_matrix((np.ones(sub.indices.size, dtype=bool), sub.indices, sub.indptr),
+                                        shape=(sub.n_sets, lp_rows.size))
+            del sub
+    else:
+        set_label = label[sets.indices[sets.indptr[:-1]]]
+        if grid_rows.any():
+            w_sets, _, _ = exact_dual_point(sets, m, lam_grid, iterations=exact_iterations)
+            sets_t = np.zeros(n_comp)
+            np.maximum.at(sets_t, set_label, sets.sums(w_sets))
+            sets_t = sets_t * (1 + 1e-9) + 1e-12
+            sets_sum = np.bincount(big_label, weights=w_sets[grid_rows], minlength=n_comp)
+        if lp_rows.size:     # their sets' entries alone are gathered (never a copy of every set's)
+            rows = np.flatnonzero(exact[set_label])
+            size = np.diff(sets.indptr)[rows]
+            ptr = np.concatenate([[0], np.cumsum(size)])
+            take = np.repeat(sets.indptr[rows] - ptr[:-1], size) + np.arange(ptr[-1])
+            inc = sparse.csr_matrix((np.ones(take.size, dtype=bool), sets.indices[take], ptr), shape=(rows.size, n))
+            inc_all = inc[:, lp_rows]
+    sets_devices = 0 if sets is None else int(grid_rows.sum())
     del sets
 
     def total(lam):
@@ -386,7 +404,7 @@ def _component_bound(sc: Scenario, m: int, rho: float, w_grid: np.ndarray, t_gri
             fb = total(np.exp(b))
             tried.append((fb, b))
     best, x = min(tried)
-    return best + 1e-6 * n, int(exact[label].sum()), int(grid_rows.sum()), float(np.exp(x))
+    return best + 1e-6 * n, int(exact[label].sum()), sets_devices, float(np.exp(x))
 
 
 def _covers(scenario: Scenario, tree: cKDTree, p: np.ndarray, radius: float) -> np.ndarray:

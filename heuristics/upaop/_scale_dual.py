@@ -261,14 +261,16 @@ def maximal_disc_centres(devices_m: np.ndarray, radius_m: float) -> np.ndarray:
     return np.concatenate([centres, dev[lonely]])
 
 
-def exact_disc_sets(devices_m: np.ndarray, radius_m: float, *, block: int = EXACT_DUAL_BLOCK) -> DiscSets:
+def exact_disc_sets(devices_m: np.ndarray, radius_m: float, *, block: int = EXACT_DUAL_BLOCK,
+                    max_entries: int | None = None) -> DiscSets | None:
     """The device sets (within ``radius_m`` + ``EXACT_BOUND_RADIUS_SLACK_M``) of ``maximal_disc_centres``, equal
     sets of a block kept once: every disc of the radius holds a subset of one.
 
     Centres are binned in square cells ``r / 2`` wide (``r`` the slack radius), so a centre's devices lie in the
     5 x 5 cells around its own; a cell's centres, in sub-cell order, are taken ``block`` at a time against the
     devices of those cells inside the block's bounding box grown by ``r`` (exact squared distances).  Work and
-    memory grow with the centres and their sets, never as devices x centres at once."""
+    memory grow with the centres and their sets, never as devices x centres at once.  None once the sets hold more
+    than ``max_entries`` entries (given), the rest not computed."""
     dev = np.asarray(devices_m, dtype=float)[:, :2]
     n = len(dev)
     cand = maximal_disc_centres(dev, radius_m)
@@ -289,7 +291,7 @@ def exact_disc_sets(devices_m: np.ndarray, radius_m: float, *, block: int = EXAC
     del ckey, sub, ccell
     r2 = r * r
     offsets = np.arange(-2, 3)
-    batches, pieces, pending, lengths = [], [], 0, []
+    batches, pieces, pending, lengths, total = [], [], 0, [], 0
     for g, a, b in zip(cells, starts, ends):
         gx, gy = divmod(int(g), ny)
         lo = np.searchsorted(dkey, (gx + offsets) * ny + gy - 2)
@@ -312,6 +314,9 @@ def exact_disc_sets(devices_m: np.ndarray, radius_m: float, *, block: int = EXAC
             pieces.append(dorder[ids[cols]].astype(np.int32))
             lengths.append(np.bincount(rows, minlength=len(m)))
             pending += len(cols)
+            total += len(cols)
+            if max_entries is not None and total > max_entries:
+                return None
             if pending >= _ENTRIES_AT_ONCE:     # blocks' entries join in batches, each freed once copied below
                 batches.append(np.concatenate(pieces))
                 pieces, pending = [], 0
