@@ -105,3 +105,99 @@ def test_the_check_catches_an_infeasible_point_and_the_repair_fixes_it():
     assert t_fixed <= lam_raw * (1 + 1e-8)
     w2, t2, lam2 = exact_dual_point(sets, sc.n_hover_points, lam)
     assert t2 <= lam2 * (1 + 1e-8) and np.all((w2 >= 0) & (w2 <= 1))
+
+
+@pytest.mark.parametrize("per_piece", [37, 1000, 10_000_000])
+def test_the_pieces_products_equal_the_dense_products(monkeypatch, per_piece):
+    """A w, A^T y, the degrees, the set sums and the per-device maxima, computed piece by piece (a piece of
+    ``per_piece`` entries or so, so that most rows fall in pieces of several sets), against the dense 0/1 matrix."""
+    import wpcn_opt.heuristics.upaop._scale_dual as sd
+
+    monkeypatch.setattr(sd, "_ENTRIES_AT_ONCE", per_piece)
+    sc = Scenario.large(600, 6, area_m=500.0, n_clusters=5, seed=4)
+    sets = exact_disc_sets(sc.devices_m, _bound_radius_m(sc))
+    assert per_piece > 1000 or len(sets._row_chunks()) > 3
+    dense = np.zeros((sets.n_sets, sets.n_devices))
+    rows = np.repeat(np.arange(sets.n_sets), np.diff(sets.indptr))
+    dense[rows, sets.indices] = 1.0
+    assert dense.sum() == sets.indices.size           # no device twice in a set
+    rng = np.random.default_rng(0)
+    w, y = rng.random(sets.n_devices), rng.random(sets.n_sets)
+    np.testing.assert_allclose(sets.dot(w), dense @ w, rtol=1e-5)
+    np.testing.assert_allclose(sets.tdot(y), dense.T @ y, rtol=1e-5)
+    np.testing.assert_array_equal(sets.degrees(), dense.sum(axis=0))
+    np.testing.assert_allclose(sets.sums(w), dense @ w, rtol=1e-12)
+    s = rng.random(sets.n_sets)
+    np.testing.assert_array_equal(sets.largest_holding(s), np.where(dense > 0, s[:, None], -np.inf).max(axis=0))
+
+
+def test_the_dual_point_does_not_depend_on_the_pieces(monkeypatch):
+    """The first-order method and the fitting rounds give the same point, bit for bit, whether the sets' products
+    run in one piece or in many (the sums are accumulated in the order of the sets either way)."""
+    import wpcn_opt.heuristics.upaop._scale_dual as sd
+
+    sc = Scenario.large(600, 6, area_m=500.0, n_clusters=5, seed=4)
+    found = []
+    for per_piece in (10_000_000, 53):
+        monkeypatch.setattr(sd, "_ENTRIES_AT_ONCE", per_piece)
+        sets = exact_disc_sets(sc.devices_m, _bound_radius_m(sc))
+        found.append(exact_dual_point(sets, sc.n_hover_points, 12.0, iterations=30))
+        assert (per_piece > 1000) == (len(sets._row_chunks()) == 1)
+    (w1, t1, lam1), (w2, t2, lam2) = found
+    assert np.array_equal(w1, w2) and (t1, lam1) == (t2, lam2)
+
+
+@pytest.mark.parametrize("per_chunk", [1, 7, 10_000])
+def test_the_events_sorted_a_range_of_owners_at_a_time_are_one_sort(monkeypatch, per_chunk):
+    """The face walk's event order, sorted a range of owners at a time, equals one stable sort of every key,
+    ties (equal angles on one circle) included."""
+    from wpcn_opt.heuristics.upaop import _scale_dual as sd
+
+    rng = np.random.default_rng(5)
+    owner = rng.integers(0, 40, 300).astype(np.int32)
+    owner[owner == 3] = 39                                             # a device without events
+    angle = np.round(rng.uniform(0, 2 * np.pi, 600), 1)                # many exact ties
+    monkeypatch.setattr(sd, "_WALK_CHUNK", per_chunk)
+    got = sd._events_by_owner_and_angle(owner, angle)
+    want = np.argsort(np.concatenate([owner, owner]) * 8.0 + angle, kind="stable")
+    assert got.dtype == np.int32 and np.array_equal(got, want)
+
+
+def test_denser_sets_try_fewer_start_multipliers(monkeypatch):
+    """Beyond ``EXACT_DUAL_START_ENTRIES`` entries per multiplier the fitted start is tried at fewer multipliers,
+    the middle one kept longest; the point stays checked."""
+    import wpcn_opt.heuristics.upaop._scale_dual as sd
+
+    assert sd._start_factors(10**6) == (0.8, 0.9, 1.0)
+    assert sd._start_factors(600_000_000) == (0.8, 0.9)
+    assert sd._start_factors(800_000_000) == (0.9,)
+    sc = Scenario.large(300, 5, area_m=500.0, n_clusters=6, seed=2)
+    sets = exact_disc_sets(sc.devices_m, _bound_radius_m(sc))
+    monkeypatch.setattr(sd, "EXACT_DUAL_START_ENTRIES", int(sets.indptr[-1]))
+    w, t, lam = exact_dual_point(sets, sc.n_hover_points, 10.0, iterations=0)
+    assert lam == 0.9 * 10.0 and t <= lam * (1 + 1e-8)
+
+
+@pytest.mark.parametrize("cap", ["pairs", "entries"])
+def test_a_field_too_dense_for_the_exact_sets_keeps_a_valid_bound(monkeypatch, cap):
+    """Beyond ``EXACT_SETS_MAX_PAIRS`` pairs or ``EXACT_SETS_MAX_ENTRIES`` set entries the large components keep
+    the grid's point (no exact sets are held), the small ones their exact programs: never below the optimum."""
+    import wpcn_opt.heuristics.upaop._scale as scale
+    import wpcn_opt.heuristics.upaop._scale_dual as sd
+
+    sc = Scenario.large(400, 8, area_m=500.0, n_clusters=8, seed=3)
+    full = coverage_dual_bound(sc, lp_max_candidates=2000)
+    assert 0 < full.lp_devices < sc.n_devices and full.sets_devices > 0
+    monkeypatch.setattr(scale, "EXACT_SETS_MAX_PAIRS" if cap == "pairs" else "EXACT_SETS_MAX_ENTRIES", 10)
+    assert sd.exact_disc_sets(sc.devices_m, full.radius_m, max_entries=10) is None
+    assert sd.exact_disc_sets(sc.devices_m, full.radius_m, max_entries=10**9) is not None
+    dense = coverage_dual_bound(sc, lp_max_candidates=2000)
+    assert dense.sets_devices == 0 and dense.lp_devices == full.lp_devices
+    assert 259 <= full.bound <= dense.bound <= dense.grid_bound == full.grid_bound   # 259: the certified optimum
+    for seed in range(3):     # every component on the grid's point: still at least the brute-force optimum
+        tiny = _tiny(seed)
+        b = coverage_dual_bound(tiny, lp_max_candidates=1)
+        pts = tiny.devices_m[:, :2]
+        sets = [frozenset(np.flatnonzero(((pts - c) ** 2).sum(1) <= (b.radius_m + 1e-6) ** 2))
+                for c in disc_candidates(pts, b.radius_m)]
+        assert max(len(a | c) for a, c in combinations(sets, 2)) <= b.bound <= b.grid_bound

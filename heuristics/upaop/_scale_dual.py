@@ -20,8 +20,8 @@ from ._cover import EXACT_BOUND_RADIUS_SLACK_M
 
 __all__ = ["DiscSets", "maximal_disc_centres", "exact_disc_sets", "fitted_dual_point", "pdhg_dual_point",
            "exact_dual_point", "largest_set_sum", "EXACT_DUAL_BLOCK", "EXACT_DUAL_FIT_ROUNDS",
-           "EXACT_DUAL_START_FACTORS", "EXACT_DUAL_ITERATIONS", "EXACT_DUAL_ENTRY_ITERATIONS",
-           "EXACT_DUAL_OMEGA"]
+           "EXACT_DUAL_START_FACTORS", "EXACT_DUAL_START_ENTRIES", "EXACT_DUAL_ITERATIONS",
+           "EXACT_DUAL_ENTRY_ITERATIONS", "EXACT_DUAL_OMEGA"]
 
 #: centres whose sets are computed at once (a block's distance table is block x nearby devices, a few MB)
 EXACT_DUAL_BLOCK = 256
@@ -31,6 +31,11 @@ EXACT_DUAL_FIT_ROUNDS = 10
 #: multipliers the fitted start is tried at, as factors of the grid bound's multiplier (the exact sets are smaller
 #: discs, so the best one is lower; seed-0 field of 10,000 devices: 5940 at 0.9, 5970 at 1.0, 6035 at 1.1)
 EXACT_DUAL_START_FACTORS = (0.8, 0.9, 1.0)
+#: most set entries x start multipliers tried (each costs ``EXACT_DUAL_FIT_ROUNDS`` passes over the entries: 31 s
+#: at 401 million entries, seed 1 / 700 clusters, where the middle one was best, 53,997 against 54,200 at 0.8 and
+#: 54,158 at 1.0): every factor up to 500 million entries, beyond that the middle one and the one below it, and
+#: beyond 750 million the middle one alone (docs/scale.md)
+EXACT_DUAL_START_ENTRIES = 1_500_000_000
 #: iterations of the primal-dual method (docs/scale.md): on the seed-0 field of 10,000 devices (1.6 km, M = 100)
 #: the bound is 5719 after 100, 5705 after 200, 5696 after 400, 5687 after 800 (fitted start 5946, grid 6046);
 #: about 0.2 s each at N = 100,000 (49 million set entries)
@@ -84,39 +89,87 @@ class DiscSets:
             out[rows] = np.add.reduceat(w[self.indices[lo:hi]], self.indptr[rows.start:rows.stop] - lo)
         return out
 
-    def matrices(self):
-        """(A, A^T): the 0/1 set x device matrix and its transpose, float32 CSR (the iterations' fast products;
-        ``sums`` is the float64 check), built once.  Both share one array of ones and A shares ``indices``; the
-        transpose is sorted with one-byte data, so building it adds one int32 array, not a float32 copy of the
-        data besides (at 400 million entries that copy, 1.6 GB, took a dense field's bound over 8 GB)."""
+    def _blocks(self):
+        """(ones, [(rows, lo, hi, ptr)]): the 0/1 set x device matrix as float32 CSR pieces, one per row slice of
+        ``_row_chunks`` (entries ``indices[lo:hi]``, row pointers ``ptr`` of their type), built once.  The pieces share
+        ``indices`` and one array of ones ``_ENTRIES_AT_ONCE`` or so long, so they add O(``_ENTRIES_AT_ONCE``) memory
+        whatever the field's density: no float copy of the entries and no transpose is ever built (at 400 million
+        entries those took a dense field's bound over 8 GB).  Products by scipy's sparse kernels directly, which
+        accumulate into their output: a ``csr_matrix`` of a slice would copy it."""
         cache = getattr(self, "_cache", None)
         if cache is None:
-            from scipy import sparse
-
-            shape = (self.n_sets, self.n_devices)
-            t8 = sparse.csr_matrix((np.ones(self.indices.size, dtype=np.int8), self.indices, self.indptr),
-                                   shape=shape, copy=False).T.tocsr()
-            at_indices, at_indptr = t8.indices, t8.indptr
-            del t8
-            ones = np.ones(self.indices.size, dtype=np.float32)
-            a = sparse.csr_matrix((ones, self.indices, self.indptr), shape=shape, copy=False)
-            at = sparse.csr_matrix((ones, at_indices, at_indptr), shape=shape[::-1], copy=False)
-            cache = (a, at)
+            pieces = []
+            for rows in self._row_chunks():
+                lo, hi = int(self.indptr[rows.start]), int(self.indptr[rows.stop])
+                ptr = (self.indptr[rows.start:rows.stop + 1] - lo).astype(self.indices.dtype)   # the kernels' one type
+                pieces.append((rows, lo, hi, ptr))
+            widest = max((hi - lo for _, lo, hi, _ in pieces), default=0)
+            cache = (np.ones(widest, dtype=np.float32), pieces)
             object.__setattr__(self, "_cache", cache)
         return cache
 
-    def largest_holding(self, sums: np.ndarray) -> np.ndarray:
-        """Per device: the largest of ``sums`` over the sets holding it (every device is in one)."""
-        at = self.matrices()[1]
-        sums = np.asarray(sums)
-        out = np.empty(self.n_devices, dtype=sums.dtype)
-        cuts = np.searchsorted(at.indptr, np.arange(0, int(at.indptr[-1]), _ENTRIES_AT_ONCE), side="right") - 1
-        cuts = np.unique(np.append(cuts, self.n_devices))
-        for a, b in zip(cuts[:-1], cuts[1:]):
-            if b > a:
-                lo, hi = at.indptr[a], at.indptr[b]
-                out[a:b] = np.maximum.reduceat(sums[at.indices[lo:hi]], at.indptr[a:b] - lo)
+    def dot(self, w: np.ndarray) -> np.ndarray:
+        """A w: each set's sum of ``w``, float32 (the iterations' fast product; ``sums`` is the float64 check)."""
+        from scipy.sparse._sparsetools import csr_matvec
+
+        w = np.ascontiguousarray(w, dtype=np.float32)
+        ones, pieces = self._blocks()
+        out = np.zeros(self.n_sets, dtype=np.float32)
+        for rows, lo, hi, ptr in pieces:
+            csr_matvec(rows.stop - rows.start, self.n_devices, ptr, self.indices[lo:hi], ones[:hi - lo], w, out[rows])
         return out
+
+    def tdot(self, y: np.ndarray) -> np.ndarray:
+        """A^T y: each device's sum of ``y`` over the sets holding it, float32, accumulated piece after piece in the
+        order of the sets (the same sums, in the same order, as a product by the transpose)."""
+        from scipy.sparse._sparsetools import csc_matvec
+
+        y = np.ascontiguousarray(y, dtype=np.float32)
+        ones, pieces = self._blocks()
+        out = np.zeros(self.n_devices, dtype=np.float32)
+        for rows, lo, hi, ptr in pieces:
+            csc_matvec(self.n_devices, rows.stop - rows.start, ptr, self.indices[lo:hi], ones[:hi - lo], y[rows], out)
+        return out
+
+    def degrees(self) -> np.ndarray:
+        """Per device: the number of sets holding it (int64)."""
+        out = np.zeros(self.n_devices, dtype=np.int64)
+        for rows in self._row_chunks():
+            out += np.bincount(self.indices[self.indptr[rows.start]:self.indptr[rows.stop]], minlength=self.n_devices)
+        return out
+
+    def largest_holding(self, sums: np.ndarray) -> np.ndarray:
+        """Per device: the largest of ``sums`` over the sets holding it (every device is in one), gathered piece by
+        piece (``np.maximum.at``), in the dtype of ``sums``."""
+        sums = np.asarray(sums)
+        out = np.full(self.n_devices, -np.inf, dtype=sums.dtype)
+        size = np.diff(self.indptr)
+        for rows in self._row_chunks():
+            lo, hi = self.indptr[rows.start], self.indptr[rows.stop]
+            np.maximum.at(out, self.indices[lo:hi], np.repeat(sums[rows], size[rows]))
+        return out
+
+
+def _events_by_owner_and_angle(owner: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """int32 order of the events (event e on the circle of ``owner[e % len(owner)]`` at ``angle[e]``) by owner, then
+    angle: the stable sort of the key ``owner * 8 + angle`` (angles below 2 pi < 8, so owners never interleave),
+    sorted a range of owners at a time, ``_WALK_CHUNK`` events or so, so that the key and the sort's int64 work
+    arrays are never held for every event at once.  The same order as one sort of every key."""
+    n_dir = len(owner)
+    order = np.empty(len(angle), dtype=np.int32)
+    if n_dir == 0:
+        return order
+    per_device = np.cumsum(2 * np.bincount(owner))
+    cuts = np.unique(np.searchsorted(per_device, np.arange(0, per_device[-1], _WALK_CHUNK), side="right"))
+    bounds = np.append(cuts, len(per_device))
+    done = 0
+    for d0, d1 in zip(bounds[:-1], bounds[1:]):
+        j = np.flatnonzero((owner >= d0) & (owner < d1))
+        events = np.concatenate([j, j + n_dir])         # ascending: ties keep the order of one sort of every key
+        key = np.concatenate([owner[j], owner[j]]) * 8.0 + angle[events]
+        order[done:done + events.size] = events[np.argsort(key, kind="stable")]
+        done += events.size
+    return order
 
 
 def maximal_disc_centres(devices_m: np.ndarray, radius_m: float) -> np.ndarray:
@@ -150,17 +203,29 @@ def maximal_disc_centres(devices_m: np.ndarray, radius_m: float) -> np.ndarray:
     # event n_dir + j.  Memory: int32 indices, each temporary freed once used (events number 4 x pairs)
     n_dir = 2 * n_pairs
     owner = np.concatenate([first_dev, second_dev])
-    angle = np.concatenate([phi - half, phi + np.pi - half, phi + half, phi + np.pi + half]) % (2 * np.pi)
-    order = np.argsort(np.concatenate([owner, owner]) * 8.0 + angle, kind="stable").astype(np.int32)
+    del first_dev, second_dev
+    n_ev = 2 * n_dir
+    angle = np.empty(n_ev)      # start events phi - half (a's circle), phi + pi - half (b's), then the ends
+    np.subtract(phi, half, out=angle[:n_pairs])
+    np.subtract(np.add(phi, np.pi, out=angle[n_pairs:n_dir]), half, out=angle[n_pairs:n_dir])
+    np.add(phi, half, out=angle[n_dir:n_dir + n_pairs])
+    np.add(np.add(phi, np.pi, out=angle[n_dir + n_pairs:]), half, out=angle[n_dir + n_pairs:])
+    np.remainder(angle, 2 * np.pi, out=angle)
+    order = _events_by_owner_and_angle(owner, angle)
     sorted_angle = angle[order]
     del angle
-    n_ev = len(order)
-    sorted_owner = owner[order % n_dir]
+    sorted_owner = np.empty(n_ev, dtype=np.int32)
+    for c0 in range(0, n_ev, _WALK_CHUNK):          # in chunks: no event-long temporaries beside the arrays kept
+        sl = slice(c0, c0 + _WALK_CHUNK)
+        sorted_owner[sl] = owner[order[sl] % n_dir]
     nxt = np.arange(1, n_ev + 1, dtype=np.int32)
     last = np.append(sorted_owner[1:] != sorted_owner[:-1], True) if n_ev else np.zeros(0, dtype=bool)
     nxt[last] = np.searchsorted(sorted_owner, sorted_owner[last])      # cyclic: back to the owner's first
     del sorted_owner, last
-    tie = ((sorted_angle[nxt % max(n_ev, 1)] - sorted_angle) % (2 * np.pi)) < _TIE_RAD if n_ev else nxt > 0
+    tie = np.empty(n_ev, dtype=bool)
+    for c0 in range(0, n_ev, _WALK_CHUNK):
+        sl = slice(c0, c0 + _WALK_CHUNK)
+        tie[sl] = ((sorted_angle[nxt[sl] % max(n_ev, 1)] - sorted_angle[sl]) % (2 * np.pi)) < _TIE_RAD
     del sorted_angle
     pos = np.empty(n_ev, dtype=np.int32)
     pos[order] = np.arange(n_ev, dtype=np.int32)
@@ -196,14 +261,16 @@ def maximal_disc_centres(devices_m: np.ndarray, radius_m: float) -> np.ndarray:
     return np.concatenate([centres, dev[lonely]])
 
 
-def exact_disc_sets(devices_m: np.ndarray, radius_m: float, *, block: int = EXACT_DUAL_BLOCK) -> DiscSets:
+def exact_disc_sets(devices_m: np.ndarray, radius_m: float, *, block: int = EXACT_DUAL_BLOCK,
+                    max_entries: int | None = None) -> DiscSets | None:
     """The device sets (within ``radius_m`` + ``EXACT_BOUND_RADIUS_SLACK_M``) of ``maximal_disc_centres``, equal
     sets of a block kept once: every disc of the radius holds a subset of one.
 
     Centres are binned in square cells ``r / 2`` wide (``r`` the slack radius), so a centre's devices lie in the
     5 x 5 cells around its own; a cell's centres, in sub-cell order, are taken ``block`` at a time against the
     devices of those cells inside the block's bounding box grown by ``r`` (exact squared distances).  Work and
-    memory grow with the centres and their sets, never as devices x centres at once."""
+    memory grow with the centres and their sets, never as devices x centres at once.  None once the sets hold more
+    than ``max_entries`` entries (given), the rest not computed."""
     dev = np.asarray(devices_m, dtype=float)[:, :2]
     n = len(dev)
     cand = maximal_disc_centres(dev, radius_m)
@@ -224,7 +291,7 @@ def exact_disc_sets(devices_m: np.ndarray, radius_m: float, *, block: int = EXAC
     del ckey, sub, ccell
     r2 = r * r
     offsets = np.arange(-2, 3)
-    pieces, lengths = [], []
+    batches, pieces, pending, lengths, total = [], [], 0, [], 0
     for g, a, b in zip(cells, starts, ends):
         gx, gy = divmod(int(g), ny)
         lo = np.searchsorted(dkey, (gx + offsets) * ny + gy - 2)
@@ -246,8 +313,25 @@ def exact_disc_sets(devices_m: np.ndarray, radius_m: float, *, block: int = EXAC
             rows, cols = np.nonzero(m)
             pieces.append(dorder[ids[cols]].astype(np.int32))
             lengths.append(np.bincount(rows, minlength=len(m)))
+            pending += len(cols)
+            total += len(cols)
+            if max_entries is not None and total > max_entries:
+                return None
+            if pending >= _ENTRIES_AT_ONCE:     # blocks' entries join in batches, each freed once copied below
+                batches.append(np.concatenate(pieces))
+                pieces, pending = [], 0
+    if pieces:
+        batches.append(np.concatenate(pieces))
+    del pieces
     lengths = np.concatenate(lengths) if lengths else np.zeros(0, dtype=np.int64)
-    indices = np.concatenate(pieces) if pieces else np.zeros(0, dtype=np.int32)
+    # one array of the entries, filled batch by batch (each freed once copied): the entries are held about once,
+    # never twice as a concatenation of every block would
+    indices = np.empty(int(lengths.sum()), dtype=np.int32)
+    at = 0
+    for k, batch in enumerate(batches):
+        indices[at:at + batch.size] = batch
+        at += batch.size
+        batches[k] = batch = None
     indptr = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
     return DiscSets(indptr=indptr, indices=indices, n_devices=n, n_candidates=len(cand))
 
@@ -267,17 +351,16 @@ def fitted_dual_point(sets: DiscSets, lam: float, *, rounds: int = EXACT_DUAL_FI
     From ``w`` (default ``w_i = min(1, lam / D_i)``, ``D_i`` the largest set holding device i), ``rounds`` of
     ``w_i <- min(1, w_i lam / max_{S ∋ i} w(S))``: a set S then sums at most ``sum_{i in S} w_i lam / w(S) = lam``,
     so one round makes any point feasible, and later rounds raise devices whose sets all have room.  The rounds
-    use the float32 products of ``DiscSets.matrices``, the last one float64 sums."""
+    use the float32 products of ``DiscSets.dot``, the last one float64 sums."""
     n = sets.n_devices
     if sets.n_sets == 0 or lam <= 0:
         return np.zeros(n), 0.0
-    a = sets.matrices()[0]
     if w is None:
         d = sets.largest_holding(np.diff(sets.indptr).astype(np.float32))
         w = np.minimum(1.0, lam / np.maximum(d, 1.0))
     w = np.asarray(w, dtype=np.float32)
     for _ in range(rounds - 1):
-        w = np.minimum(np.float32(1.0), w * np.float32(lam) / np.maximum(sets.largest_holding(a @ w), 1e-30))
+        w = np.minimum(np.float32(1.0), w * np.float32(lam) / np.maximum(sets.largest_holding(sets.dot(w)), 1e-30))
     w = w.astype(float)
     if rounds > 0:   # the last round in float64, so that the point is feasible to rounding
         w = np.minimum(1.0, w * lam / np.maximum(sets.largest_holding(sets.sums(w)), 1e-300))
@@ -293,30 +376,41 @@ def pdhg_dual_point(sets: DiscSets, m: int, lam: float, w: np.ndarray, *, iterat
 
     with one multiplier y_S >= 0 per set: steps ``1 / (omega deg_i)`` for w_i (deg_i the sets holding device i),
     ``1 / (omega C)`` for lam (C sets) and ``omega / (|S| + 1)`` for y_S.  Started at (``w``, ``lam``), y = 0.
-    In float32 (``DiscSets.matrices``); the point it returns need not be feasible: ``fitted_dual_point`` repairs
-    it, ``largest_set_sum`` checks it in float64."""
-    a, at = sets.matrices()
+    In float32 (``DiscSets.dot``, ``DiscSets.tdot``); the point it returns need not be feasible:
+    ``fitted_dual_point`` repairs it, ``largest_set_sum`` checks it in float64."""
     f32 = np.float32
     w = np.asarray(w, dtype=f32).copy()
     size = np.diff(sets.indptr).astype(f32)
-    deg = np.maximum(np.diff(at.indptr).astype(f32), f32(1.0))
+    deg = np.maximum(sets.degrees().astype(f32), f32(1.0))
     tau, sigma = f32(1.0) / (f32(omega) * deg), f32(omega) / (size + f32(1.0))
     tau_lam = 1.0 / (omega * max(sets.n_sets, 1))
     y = np.zeros(sets.n_sets, dtype=f32)
     for _ in range(iterations):
-        w_new = np.clip(w + tau * (f32(1.0) - at @ y), f32(0.0), f32(1.0))
+        w_new = np.clip(w + tau * (f32(1.0) - sets.tdot(y)), f32(0.0), f32(1.0))
         lam_new = max(0.0, lam + tau_lam * (float(y.sum(dtype=float)) - m))
-        y = np.maximum(f32(0.0), y + sigma * (a @ (f32(2.0) * w_new - w) - f32(2.0 * lam_new - lam)))
+        y = np.maximum(f32(0.0), y + sigma * (sets.dot(f32(2.0) * w_new - w) - f32(2.0 * lam_new - lam)))
         w, lam = w_new, lam_new
     return w.astype(float), lam
+
+
+def _start_factors(entries: int) -> tuple[float, ...]:
+    """The factors of ``EXACT_DUAL_START_FACTORS`` tried on sets of ``entries`` entries: as many as
+    ``EXACT_DUAL_START_ENTRIES`` allows (at least one), the middle one first, then its neighbours below and above;
+    in the order of ``EXACT_DUAL_START_FACTORS``."""
+    factors = EXACT_DUAL_START_FACTORS
+    k = max(1, min(len(factors), EXACT_DUAL_START_ENTRIES // max(entries, 1)))
+    mid = len(factors) // 2
+    keep = sorted(sorted(range(len(factors)), key=lambda i: (abs(i - mid), i))[:k])
+    return tuple(factors[i] for i in keep)
 
 
 def exact_dual_point(sets: DiscSets, m: int, lam_start: float, *, iterations: int = EXACT_DUAL_ITERATIONS,
                      ) -> tuple[np.ndarray, float, float]:
     """(w, t, lam): a checked dual point of the sets for ``m`` discs (``t`` its largest set sum, recomputed), and the
     multiplier it was fitted at.  The fitted point at the best of ``lam_start`` x ``EXACT_DUAL_START_FACTORS``
-    starts ``pdhg_dual_point``; its result is repaired by ``fitted_dual_point`` at the method's multiplier, and the
-    better (by ``m t + sum (1 - w)``) of the two points is returned."""
+    (fewer of them on denser sets: ``_start_factors``) starts ``pdhg_dual_point``; its result is repaired by
+    ``fitted_dual_point`` at the method's multiplier, and the better (by ``m t + sum (1 - w)``) of the two points is
+    returned."""
     n = sets.n_devices
     if sets.n_sets == 0 or lam_start <= 0:
         return np.zeros(n), 0.0, 0.0
@@ -325,7 +419,7 @@ def exact_dual_point(sets: DiscSets, m: int, lam_start: float, *, iterations: in
         return m * t + n - float(w.sum())
 
     starts = []
-    for f in EXACT_DUAL_START_FACTORS:
+    for f in _start_factors(int(sets.indptr[-1])):
         w, t = fitted_dual_point(sets, f * lam_start)
         starts.append((value(w, t), f * lam_start, w, t))
     best_value, lam0, w0, t0 = min(starts, key=lambda s: s[0])
