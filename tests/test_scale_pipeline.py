@@ -232,3 +232,20 @@ def test_heights_above_ground_follow_a_ridge_higher_than_the_ceiling_band():
         assert (cl >= sc.clearance_m).all() and plan.segment_clearance_m().min() >= sc.clearance_m
         assert ceiling_headroom_m(plan).min() >= 0.0 and plan.constraint_report()["feasible"]
         assert w[:, :, 2].max() > 160.0     # over the top, where no level cruise fits under 120 m above the foot
+
+
+def test_a_trench_deeper_than_the_ceiling_band_is_refused_for_the_ceiling_not_the_ground():
+    """Two plateaus 200 m high with a 20 m wide trench to the valley floor between them: every waypoint stands
+    on a plateau, so the ground is cleared, but the piece across the trench flies far more than the 120 m band
+    above its floor.  The refusal names the ceiling, and only the ceiling."""
+    from wpcn_opt.core._raster import RasterTerrain
+
+    g = np.meshgrid(10.0 * np.arange(71), 10.0 * np.arange(71))
+    t = RasterTerrain(np.where(np.abs(g[0] - 350.0) <= 10.0, 0.0, 200.0), 0.0, 0.0, 10.0, 10.0)
+    xy = np.array([[20.0, 350.0], [680.0, 350.0]])
+    sc = Scenario(name="trench", devices_m=xy, n_hover_points=2, area_x_m=(10.0, 690.0), area_y_m=(10.0, 690.0),
+                  altitude_max_m=120.0, dem=t, altitude_reference="ground")
+    q = np.column_stack([xy, t.height(*xy.T) + 5.0])
+    with pytest.raises(RouteNotFound, match="above the ceiling of 120 m above ground") as err:
+        segment_waypoints(sc, q, 10, 0, 2)
+    assert "from the terrain" not in str(err.value)

@@ -171,7 +171,7 @@ def segment_waypoints(scenario, hover_points, K: int, start: int, stop: int,
         why = [f"it comes {float(cl[i].min()):.3g} m from the terrain, below the clearance margin "
                f"{scenario.clearance_m:g} m"] if low[i] else []
         if high[i]:
-            why.append(f"it rises {float(-head[i].min()):.3g} m above the ceiling of {zmax:g} m above ground")
+            why.append(f"it rises up to {float(-head[i].min()):.3g} m above the ceiling of {zmax:g} m above ground")
         raise RouteNotFound(f"No collision-free route found for segment {s}: {' and '.join(why)} "
                             f"(K = {K}).", segment=s, clearance_m=float(cl[i].min()))
     return w, cl.min(axis=1)
