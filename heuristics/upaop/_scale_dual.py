@@ -84,9 +84,8 @@ class DiscSets:
         """Each set's sum of ``w`` (float64)."""
         w = np.asarray(w, dtype=float)
         out = np.empty(self.n_sets)
-        for rows in self._row_chunks():
-            lo, hi = self.indptr[rows.start], self.indptr[rows.stop]
-            out[rows] = np.add.reduceat(w[self.indices[lo:hi]], self.indptr[rows.start:rows.stop] - lo)
+        for rows, lo, hi, ptr in self._blocks()[1]:
+            out[rows] = np.add.reduceat(w[self.indices[lo:hi]], ptr[:-1])
         return out
 
     def _blocks(self):
@@ -134,8 +133,8 @@ class DiscSets:
     def degrees(self) -> np.ndarray:
         """Per device: the number of sets holding it (int64)."""
         out = np.zeros(self.n_devices, dtype=np.int64)
-        for rows in self._row_chunks():
-            out += np.bincount(self.indices[self.indptr[rows.start]:self.indptr[rows.stop]], minlength=self.n_devices)
+        for _, lo, hi, _ in self._blocks()[1]:
+            out += np.bincount(self.indices[lo:hi], minlength=self.n_devices)
         return out
 
     def largest_holding(self, sums: np.ndarray) -> np.ndarray:
@@ -143,10 +142,8 @@ class DiscSets:
         piece (``np.maximum.at``), in the dtype of ``sums``."""
         sums = np.asarray(sums)
         out = np.full(self.n_devices, -np.inf, dtype=sums.dtype)
-        size = np.diff(self.indptr)
-        for rows in self._row_chunks():
-            lo, hi = self.indptr[rows.start], self.indptr[rows.stop]
-            np.maximum.at(out, self.indices[lo:hi], np.repeat(sums[rows], size[rows]))
+        for rows, lo, hi, ptr in self._blocks()[1]:
+            np.maximum.at(out, self.indices[lo:hi], np.repeat(sums[rows], np.diff(ptr)))
         return out
 
 

@@ -134,8 +134,13 @@ def segment_waypoints(scenario, hover_points, K: int, start: int, stop: int,
     thr = np.full(cl.shape, need)
     thr[:, 0] = np.where(room[:, 0] < need, scenario.clearance_m, need)
     thr[:, -1] = np.where(room[:, 1] < need, scenario.clearance_m, need)
-    # a piece over the ceiling is repaired and checked like one too close to the ground
-    bad = np.flatnonzero(((cl < thr) | (head < -CLEARANCE_TOLERANCE_M)).any(axis=1))
+
+    def failing(cl, head):
+        """Per segment: a piece too close to the ground, a piece over the ceiling (repaired alike)."""
+        return (cl < thr).any(axis=1), (head < -CLEARANCE_TOLERANCE_M).any(axis=1)
+
+    low, high = failing(cl, head)
+    bad = np.flatnonzero(low | high)
     if bad.size and K >= 2:
         z = cruise_altitude_m(terrain, a[bad], b[bad], above_m=need + DEFAULT_REPAIR_BUFFER_M, spacing_m=spacing_m)
         frac = np.concatenate([[0.0], np.linspace(0.0, 1.0, K)[1:-1], [1.0]]) if K > 2 else np.array([0.0, 1.0])
@@ -162,8 +167,7 @@ def segment_waypoints(scenario, hover_points, K: int, start: int, stop: int,
             w[bad[i]] = route
         w[bad] = scenario.clip_waypoint_z(w[bad])
         cl[bad], head[bad] = clearance(a[bad], b[bad], w[bad])
-    low = (cl < thr).any(axis=1)
-    high = (head < -CLEARANCE_TOLERANCE_M).any(axis=1)
+        low, high = failing(cl, head)
     worst = np.flatnonzero(low | high)
     if worst.size:
         i = worst[0]
