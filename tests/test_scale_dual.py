@@ -15,6 +15,7 @@ from wpcn_opt.heuristics.upaop._scale_dual import (
     fitted_dual_point,
     largest_set_sum,
     pdhg_dual_point,
+    working_set_dual_point,
 )
 
 from wpcn_opt import Scenario
@@ -107,16 +108,24 @@ def test_the_check_catches_an_infeasible_point_and_the_repair_fixes_it():
     assert t2 <= lam2 * (1 + 1e-8) and np.all((w2 >= 0) & (w2 <= 1))
 
 
-@pytest.mark.parametrize("per_piece", [37, 1000, 10_000_000])
-def test_the_pieces_products_equal_the_dense_products(monkeypatch, per_piece):
+def _sequential(run, groups):
+    return [run(g) for g in groups]
+
+
+@pytest.mark.parametrize(("per_piece", "parts"), [(37, 1), (1000, 1), (10_000_000, 1), (37, 2), (53, 3)])
+def test_the_pieces_products_equal_the_dense_products(monkeypatch, per_piece, parts):
     """A w, A^T y, the degrees, the set sums and the per-device maxima, computed piece by piece (a piece of
-    ``per_piece`` entries or so, so that most rows fall in pieces of several sets), against the dense 0/1 matrix."""
+    ``per_piece`` entries or so, so that most rows fall in pieces of several sets) and in ``parts`` parts on
+    threads, against the dense 0/1 matrix."""
     import wpcn_opt.heuristics.upaop._scale_dual as sd
 
     monkeypatch.setattr(sd, "_ENTRIES_AT_ONCE", per_piece)
+    monkeypatch.setattr(sd, "EXACT_DUAL_PARTS", parts)
+    monkeypatch.setattr(sd, "EXACT_DUAL_PARTS_ENTRIES", 100)
     sc = Scenario.large(600, 6, area_m=500.0, n_clusters=5, seed=4)
     sets = exact_disc_sets(sc.devices_m, _bound_radius_m(sc))
     assert per_piece > 1000 or len(sets._row_chunks()) > 3
+    assert len(sets._groups()) == parts and all(sets._groups())
     dense = np.zeros((sets.n_sets, sets.n_devices))
     rows = np.repeat(np.arange(sets.n_sets), np.diff(sets.indptr))
     dense[rows, sets.indices] = 1.0
@@ -145,6 +154,87 @@ def test_the_dual_point_does_not_depend_on_the_pieces(monkeypatch):
         assert (per_piece > 1000) == (len(sets._row_chunks()) == 1)
     (w1, t1, lam1), (w2, t2, lam2) = found
     assert np.array_equal(w1, w2) and (t1, lam1) == (t2, lam2)
+
+
+def test_the_dual_point_in_parts_does_not_depend_on_the_threads(monkeypatch):
+    """Sets in two parts: the same point, bit for bit, with a thread per part or every part on one thread."""
+    import wpcn_opt.heuristics.upaop._scale_dual as sd
+
+    sc = Scenario.large(600, 6, area_m=500.0, n_clusters=5, seed=4)
+    monkeypatch.setattr(sd, "EXACT_DUAL_PARTS_ENTRIES", 100)
+    monkeypatch.setattr(sd, "_ENTRIES_AT_ONCE", 500)
+    found = []
+    for mapper in (sd._map_parts, _sequential):
+        monkeypatch.setattr(sd, "_map_parts", mapper)
+        sets = exact_disc_sets(sc.devices_m, _bound_radius_m(sc))
+        assert len(sets._groups()) == 2
+        found.append(exact_dual_point(sets, sc.n_hover_points, 12.0, iterations=30))
+    (w1, t1, lam1), (w2, t2, lam2) = found
+    assert np.array_equal(w1, w2) and (t1, lam1) == (t2, lam2)
+
+
+def test_a_view_of_row_ranges_gives_their_products(monkeypatch):
+    """``DiscSets.ranges``: the rows it names, and its products, in pieces and parts, against those rows' own."""
+    import wpcn_opt.heuristics.upaop._scale_dual as sd
+
+    monkeypatch.setattr(sd, "_ENTRIES_AT_ONCE", 41)
+    monkeypatch.setattr(sd, "EXACT_DUAL_PARTS_ENTRIES", 100)
+    sc = Scenario.large(600, 6, area_m=500.0, n_clusters=5, seed=4)
+    sets = exact_disc_sets(sc.devices_m, _bound_radius_m(sc))
+    starts = np.array([0, 5, 40, sets.n_sets - 3])
+    stops = np.array([2, 33, 41, sets.n_sets])
+    view = sets.ranges(starts, stops)
+    rows = np.concatenate([np.arange(a, b) for a, b in zip(starts, stops)])
+    assert np.array_equal(view.rows(), rows) and view.n_sets == rows.size
+    assert view.n_entries == int(sets.sizes()[rows].sum()) and len(view._groups()) == 2
+    dense = np.zeros((sets.n_sets, sets.n_devices))
+    dense[np.repeat(np.arange(sets.n_sets), sets.sizes()), sets.indices] = 1.0
+    rng = np.random.default_rng(1)
+    w, y = rng.random(sets.n_devices), rng.random(rows.size)
+    np.testing.assert_allclose(view.dot(w), dense[rows] @ w, rtol=1e-5)
+    np.testing.assert_allclose(view.tdot(y), dense[rows].T @ y, rtol=1e-5)
+    np.testing.assert_array_equal(view.degrees(), dense[rows].sum(axis=0))
+    assert np.array_equal(view.sizes(), sets.sizes()[rows])
+
+
+def test_a_working_set_of_every_set_is_the_method_over_every_set():
+    """With a margin that keeps every set and a budget of one round, the working-set method is the first-order
+    method over every set, bit for bit."""
+    sc = Scenario.large(300, 5, area_m=500.0, n_clusters=6, seed=2)
+    sets = exact_disc_sets(sc.devices_m, _bound_radius_m(sc))
+    w0, _ = fitted_dual_point(sets, 10.0)
+    entries = int(sets.indptr[-1])
+    w1, lam1 = pdhg_dual_point(sets, sc.n_hover_points, 10.0, w0, iterations=20)
+    w2, lam2 = working_set_dual_point(sets, sc.n_hover_points, 10.0, w0, budget=21 * entries + 1, margin=1.0,
+                                      round_iterations=20)
+    assert np.array_equal(w1, w2) and lam1 == lam2
+
+
+def test_dense_sets_iterate_on_working_sets(monkeypatch):
+    """Where the entry budget allows fewer than ``iterations`` passes over every set, the method runs on working
+    sets (views of blocks of sets) within the budget; the point stays checked and beats its fitted start."""
+    import wpcn_opt.heuristics.upaop._scale_dual as sd
+
+    sc = Scenario.large(600, 6, area_m=500.0, n_clusters=5, seed=4)
+    sets = exact_disc_sets(sc.devices_m, _bound_radius_m(sc))
+    entries = int(sets.indptr[-1])
+    monkeypatch.setattr(sd, "EXACT_DUAL_ENTRY_ITERATIONS", 40 * entries)
+    monkeypatch.setattr(sd, "EXACT_DUAL_WORKING_BLOCK", 4)
+    rounds = []
+    pdhg = sd._pdhg
+
+    def spy(work, m, lam, w, y, iterations, omega):
+        rounds.append((work.n_entries, iterations))
+        assert isinstance(work, sd.SetRanges) and np.all(work.starts % 4 == 0)
+        return pdhg(work, m, lam, w, y, iterations, omega)
+
+    monkeypatch.setattr(sd, "_pdhg", spy)
+    w, t, lam = exact_dual_point(sets, sc.n_hover_points, 12.0, iterations=400)
+    assert len(rounds) >= 2 and max(size for size, _ in rounds) < entries
+    assert sum(entries + size * its for size, its in rounds) <= 40 * entries
+    assert t <= lam * (1 + 1e-8) and np.all((w >= 0) & (w <= 1))
+    w0, t0, lam0 = exact_dual_point(sets, sc.n_hover_points, 12.0, iterations=0)
+    assert sc.n_hover_points * t + w.size - w.sum() < sc.n_hover_points * t0 + w0.size - w0.sum()
 
 
 @pytest.mark.parametrize("per_chunk", [1, 7, 10_000])

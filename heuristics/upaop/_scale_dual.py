@@ -5,8 +5,9 @@ exact linear program (docs/scale.md, "Large components").
 for every maximal device set a disc of the radius can hold (the undominated pair candidates of
 ``disc_candidates``, without comparing candidates); ``exact_disc_sets`` computes their sets block by block.
 ``exact_dual_point`` finds a dual point on them (a proportional-fitting start, a first-order method on the
-linear program, a fitting repair), and ``largest_set_sum`` is the check: the largest sum of ``w`` over every
-set, recomputed, never assumed.
+linear program, over every set or, on dense fields, over working sets of near-full ones
+(``working_set_dual_point``), a fitting repair), and ``largest_set_sum`` is the check: the largest sum of ``w``
+over every set, recomputed, never assumed.
 """
 
 from __future__ import annotations
@@ -18,10 +19,12 @@ from scipy.spatial import cKDTree
 
 from ._cover import EXACT_BOUND_RADIUS_SLACK_M
 
-__all__ = ["DiscSets", "maximal_disc_centres", "exact_disc_sets", "fitted_dual_point", "pdhg_dual_point",
+__all__ = ["DiscSets", "SetRanges", "maximal_disc_centres", "exact_disc_sets", "fitted_dual_point", "pdhg_dual_point",
            "exact_dual_point", "largest_set_sum", "EXACT_DUAL_BLOCK", "EXACT_DUAL_FIT_ROUNDS",
            "EXACT_DUAL_START_FACTORS", "EXACT_DUAL_START_ENTRIES", "EXACT_DUAL_ITERATIONS",
-           "EXACT_DUAL_ENTRY_ITERATIONS", "EXACT_DUAL_OMEGA"]
+           "EXACT_DUAL_ENTRY_ITERATIONS", "EXACT_DUAL_OMEGA",
+           "working_set_dual_point", "EXACT_DUAL_WORKING_MARGIN", "EXACT_DUAL_WORKING_BLOCK",
+           "EXACT_DUAL_WORKING_ITERATIONS", "EXACT_DUAL_PARTS", "EXACT_DUAL_PARTS_ENTRIES"]
 
 #: centres whose sets are computed at once (a block's distance table is block x nearby devices, a few MB)
 EXACT_DUAL_BLOCK = 256
@@ -44,6 +47,23 @@ EXACT_DUAL_ITERATIONS = 400
 #: at N = 100,000, seed 0 (49 million entries, about 0.2 s each); the seed-1 field of 700 clusters has 401
 #: million entries and gets 50
 EXACT_DUAL_ENTRY_ITERATIONS = 20_000_000_000
+#: a working set (``working_set_dual_point``) holds the blocks of sets with a set whose sum lies within this
+#: fraction of the multiplier; on the dense 30,000-device field of docs/scale.md, with the budget of 14 passes
+#: over every set (over every set: 25,637), the checked value is 25,310 at 0.03 (blocks of 16 sets: 36% of the
+#: entries at the start), 25,357 at 0.02; 25,300 with sets alone at 0.05 (26% of the entries)
+EXACT_DUAL_WORKING_MARGIN = 0.03
+#: sets per block of a working set: a block holding a near set is kept whole, its sets' entries multiplied where
+#: they lie (views, no copy); larger blocks mean fewer, longer ranges (same field at 0.03: 25,295 with blocks of
+#: 8, 25,310 of 16)
+EXACT_DUAL_WORKING_BLOCK = 16
+#: iterations over one working set before it is chosen again (same field, 0.03 and blocks of 16: 25,342 at 5,
+#: 25,310 at 10; with sets alone at 0.05: 25,313 at 5, 25,300 at 10, 25,362 at 25, 25,446 at 50)
+EXACT_DUAL_WORKING_ITERATIONS = 10
+#: parts the sets' products run in, one thread each, on sets of more than ``EXACT_DUAL_PARTS_ENTRIES`` entries
+#: (below that a product takes under 0.1 s; a product of 136 million entries: 0.31 s on one core, 0.12 s in two
+#: parts); the parts are fixed by the sets, so the sums do not depend on the threads
+EXACT_DUAL_PARTS = 2
+EXACT_DUAL_PARTS_ENTRIES = 100_000_000
 #: primal weight of the primal-dual method's steps; same field, 400 iterations: 5710 at 0.01, 5699 at 0.03,
 #: 5696 at 0.1
 EXACT_DUAL_OMEGA = 0.1
@@ -60,8 +80,88 @@ _ENTRIES_AT_ONCE = 10_000_000
 _FINE = 8
 
 
+class _SetProducts:
+    """The products of a 0/1 set x device matrix held as CSR pieces over one int32 array of device indices
+    (``_blocks``), each part of the pieces (``_groups``) on its own thread."""
+
+    def _groups(self) -> list[list[tuple]]:
+        """The pieces of each part: one part, or ``EXACT_DUAL_PARTS`` parts of about equal entries where the sets
+        hold more than ``EXACT_DUAL_PARTS_ENTRIES``.  A property of the pieces alone, so the products' sums are
+        the same whatever the threads."""
+        cache = getattr(self, "_group_cache", None)
+        if cache is None:
+            pieces = self._blocks()[1]
+            entries = np.cumsum([hi - lo for _, lo, hi, _ in pieces]) if pieces else np.zeros(1)
+            k = EXACT_DUAL_PARTS if entries[-1] > EXACT_DUAL_PARTS_ENTRIES else 1
+            part = np.minimum((entries - 1) * k // max(int(entries[-1]), 1), k - 1) if pieces else []
+            cache = [[p for p, q in zip(pieces, part) if q == j] for j in range(k)]
+            object.__setattr__(self, "_group_cache", cache)
+        return cache
+
+    def _product(self, v: np.ndarray, *, transpose: bool) -> np.ndarray:
+        """A v (or A^T v) in the dtype of ``v`` (float32 or float64).  Each part (``_groups``) runs on its own
+        thread (scipy's kernels release the interpreter), its pieces in the order of the sets; A^T v adds the
+        parts' sums in the order of the parts."""
+        from scipy.sparse._sparsetools import csc_matvec, csr_matvec
+
+        v = np.ascontiguousarray(v)
+        ones = self._blocks()[0]
+        ones = ones if v.dtype == ones.dtype else np.ones(ones.size, dtype=v.dtype)
+        indices, n = self.indices, self.n_devices
+        out = np.zeros(self.n_sets, dtype=v.dtype) if not transpose else None
+
+        def run(group: list[tuple]) -> np.ndarray | None:
+            if not transpose:
+                for rows, lo, hi, ptr in group:
+                    csr_matvec(rows.stop - rows.start, n, ptr, indices[lo:hi], ones[:hi - lo], v, out[rows])
+                return None
+            acc = np.zeros(n, dtype=v.dtype)
+            for rows, lo, hi, ptr in group:
+                csc_matvec(n, rows.stop - rows.start, ptr, indices[lo:hi], ones[:hi - lo], v[rows], acc)
+            return acc
+
+        found = _map_parts(run, self._groups())
+        if not transpose:
+            return out
+        total = found[0]
+        for acc in found[1:]:
+            total += acc
+        return total
+
+    def dot(self, w: np.ndarray) -> np.ndarray:
+        """A w: each set's sum of ``w``, float32 (the iterations' fast product; ``sums`` is the float64 check)."""
+        return self._product(np.asarray(w, dtype=np.float32), transpose=False)
+
+    def tdot(self, y: np.ndarray) -> np.ndarray:
+        """A^T y: each device's sum of ``y`` over the sets holding it, float32, accumulated piece after piece in the
+        order of the sets within each part (the same sums, in the same order, as a product by each part's
+        transpose)."""
+        return self._product(np.asarray(y, dtype=np.float32), transpose=True)
+
+    def degrees(self) -> np.ndarray:
+        """Per device: the number of sets holding it (int64)."""
+        return self.tdot(np.ones(self.n_sets, dtype=np.float32)).astype(np.int64)   # exact below 2^24 sets
+
+
+def _pieces(indptr: np.ndarray, starts, stops, dtype) -> tuple[np.ndarray, list[tuple]]:
+    """(ones, pieces) of the rows ``[starts[k], stops[k])`` of a CSR row pointer, numbered in that order: each
+    range cut into pieces of about ``_ENTRIES_AT_ONCE`` entries, a piece ``(rows, lo, hi, ptr)`` with its rows in
+    the new numbering, its entries ``lo:hi`` of the indices and its row pointers ``ptr`` of ``dtype`` (the
+    kernels' one type); ``ones``: as long as the widest piece."""
+    pieces, at = [], 0
+    for a, b in zip(starts, stops):
+        cuts = np.searchsorted(indptr, np.arange(int(indptr[a]), int(indptr[b]), _ENTRIES_AT_ONCE), side="right") - 1
+        cuts = np.unique(np.concatenate([np.clip(cuts, a, b), [a, b]]))
+        for c, d in zip(cuts[:-1], cuts[1:]):
+            lo, hi = int(indptr[c]), int(indptr[d])
+            pieces.append((slice(at + int(c - a), at + int(d - a)), lo, hi, (indptr[c:d + 1] - lo).astype(dtype)))
+        at += int(b - a)
+    widest = max((hi - lo for _, lo, hi, _ in pieces), default=0)
+    return np.ones(widest, dtype=np.float32), pieces
+
+
 @dataclass(frozen=True)
-class DiscSets:
+class DiscSets(_SetProducts):
     """Device sets of discs: row k holds ``indices[indptr[k]:indptr[k + 1]]`` (local device indices).
     Every disc of the radius (centred anywhere) holds a subset of the devices of one row."""
 
@@ -74,68 +174,34 @@ class DiscSets:
     def n_sets(self) -> int:
         return len(self.indptr) - 1
 
+    def sizes(self) -> np.ndarray:
+        return np.diff(self.indptr)
+
     def _row_chunks(self):
         """Slices of rows holding about ``_ENTRIES_AT_ONCE`` entries each (bounds the gathers' memory)."""
-        cuts = np.searchsorted(self.indptr, np.arange(0, int(self.indptr[-1]), _ENTRIES_AT_ONCE), side="right") - 1
-        cuts = np.unique(np.append(cuts, self.n_sets))
-        return [slice(int(a), int(b)) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
-
-    def sums(self, w: np.ndarray) -> np.ndarray:
-        """Each set's sum of ``w`` (float64)."""
-        w = np.asarray(w, dtype=float)
-        out = np.empty(self.n_sets)
-        for rows, lo, hi, ptr in self._blocks()[1]:
-            out[rows] = np.add.reduceat(w[self.indices[lo:hi]], ptr[:-1])
-        return out
+        return [rows for rows, _, _, _ in self._blocks()[1]]
 
     def _blocks(self):
-        """(ones, [(rows, lo, hi, ptr)]): the 0/1 set x device matrix as float32 CSR pieces, one per row slice of
-        ``_row_chunks`` (entries ``indices[lo:hi]``, row pointers ``ptr`` of their type), built once.  The pieces share
-        ``indices`` and one array of ones ``_ENTRIES_AT_ONCE`` or so long, so they add O(``_ENTRIES_AT_ONCE``) memory
-        whatever the field's density: no float copy of the entries and no transpose is ever built (at 400 million
-        entries those took a dense field's bound over 8 GB).  Products by scipy's sparse kernels directly, which
-        accumulate into their output: a ``csr_matrix`` of a slice would copy it."""
+        """(ones, [(rows, lo, hi, ptr)]): the 0/1 set x device matrix as float32 CSR pieces of about
+        ``_ENTRIES_AT_ONCE`` entries (entries ``indices[lo:hi]``, row pointers ``ptr``), built once.  The pieces
+        share ``indices`` and one array of ones, so they add O(``_ENTRIES_AT_ONCE``) memory whatever the field's
+        density: no float copy of the entries and no transpose is ever built (at 400 million entries those took
+        a dense field's bound over 8 GB).  Products by scipy's sparse kernels directly, which accumulate into
+        their output: a ``csr_matrix`` of a slice would copy it."""
         cache = getattr(self, "_cache", None)
         if cache is None:
-            pieces = []
-            for rows in self._row_chunks():
-                lo, hi = int(self.indptr[rows.start]), int(self.indptr[rows.stop])
-                ptr = (self.indptr[rows.start:rows.stop + 1] - lo).astype(self.indices.dtype)   # the kernels' one type
-                pieces.append((rows, lo, hi, ptr))
-            widest = max((hi - lo for _, lo, hi, _ in pieces), default=0)
-            cache = (np.ones(widest, dtype=np.float32), pieces)
+            cache = _pieces(self.indptr, [0], [self.n_sets], self.indices.dtype) if self.n_sets else (
+                np.ones(0, dtype=np.float32), [])
             object.__setattr__(self, "_cache", cache)
         return cache
 
-    def dot(self, w: np.ndarray) -> np.ndarray:
-        """A w: each set's sum of ``w``, float32 (the iterations' fast product; ``sums`` is the float64 check)."""
-        from scipy.sparse._sparsetools import csr_matvec
+    def sums(self, w: np.ndarray) -> np.ndarray:
+        """Each set's sum of ``w``, float64, added in the order of its entries (the check of every bound)."""
+        return self._product(np.asarray(w, dtype=np.float64), transpose=False)
 
-        w = np.ascontiguousarray(w, dtype=np.float32)
-        ones, pieces = self._blocks()
-        out = np.zeros(self.n_sets, dtype=np.float32)
-        for rows, lo, hi, ptr in pieces:
-            csr_matvec(rows.stop - rows.start, self.n_devices, ptr, self.indices[lo:hi], ones[:hi - lo], w, out[rows])
-        return out
-
-    def tdot(self, y: np.ndarray) -> np.ndarray:
-        """A^T y: each device's sum of ``y`` over the sets holding it, float32, accumulated piece after piece in the
-        order of the sets (the same sums, in the same order, as a product by the transpose)."""
-        from scipy.sparse._sparsetools import csc_matvec
-
-        y = np.ascontiguousarray(y, dtype=np.float32)
-        ones, pieces = self._blocks()
-        out = np.zeros(self.n_devices, dtype=np.float32)
-        for rows, lo, hi, ptr in pieces:
-            csc_matvec(self.n_devices, rows.stop - rows.start, ptr, self.indices[lo:hi], ones[:hi - lo], y[rows], out)
-        return out
-
-    def degrees(self) -> np.ndarray:
-        """Per device: the number of sets holding it (int64)."""
-        out = np.zeros(self.n_devices, dtype=np.int64)
-        for _, lo, hi, _ in self._blocks()[1]:
-            out += np.bincount(self.indices[lo:hi], minlength=self.n_devices)
-        return out
+    def ranges(self, starts: np.ndarray, stops: np.ndarray) -> SetRanges:
+        """The sets of the row ranges ``[starts[k], stops[k])`` (increasing, disjoint): a view, no copy."""
+        return SetRanges(self, np.asarray(starts, dtype=np.int64), np.asarray(stops, dtype=np.int64))
 
     def largest_holding(self, sums: np.ndarray) -> np.ndarray:
         """Per device: the largest of ``sums`` over the sets holding it (every device is in one), gathered piece by
@@ -145,6 +211,62 @@ class DiscSets:
         for rows, lo, hi, ptr in self._blocks()[1]:
             np.maximum.at(out, self.indices[lo:hi], np.repeat(sums[rows], np.diff(ptr)))
         return out
+
+
+@dataclass(frozen=True)
+class SetRanges(_SetProducts):
+    """The sets of row ranges ``[starts[k], stops[k])`` of ``sets``, numbered in that order (``rows``): their
+    products over views of the sets' own entries, so that a working set costs no copy of them."""
+
+    sets: DiscSets
+    starts: np.ndarray
+    stops: np.ndarray
+
+    @property
+    def indices(self) -> np.ndarray:
+        return self.sets.indices
+
+    @property
+    def n_devices(self) -> int:
+        return self.sets.n_devices
+
+    @property
+    def n_sets(self) -> int:
+        return int((self.stops - self.starts).sum())
+
+    @property
+    def n_entries(self) -> int:
+        return int((self.sets.indptr[self.stops] - self.sets.indptr[self.starts]).sum())
+
+    def rows(self) -> np.ndarray:
+        """The sets' rows in ``sets``, in this view's order."""
+        lengths = self.stops - self.starts
+        return np.repeat(self.starts - np.concatenate([[0], np.cumsum(lengths)[:-1]]), lengths) + np.arange(
+            int(lengths.sum()))
+
+    def sizes(self) -> np.ndarray:
+        return self.sets.sizes()[self.rows()]
+
+    def _blocks(self):
+        cache = getattr(self, "_cache", None)
+        if cache is None:
+            cache = _pieces(self.sets.indptr, self.starts, self.stops, self.sets.indices.dtype)
+            object.__setattr__(self, "_cache", cache)
+        return cache
+
+
+def _map_parts(run, groups: list) -> list:
+    """``[run(g) for g in groups]``, the groups on up to ``len(groups)`` threads where the machine has the cores."""
+    import os
+
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    threads = min(len(groups), cores)
+    if threads <= 1:
+        return [run(g) for g in groups]
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(threads) as pool:
+        return list(pool.map(run, groups))
 
 
 def _events_by_owner_and_angle(owner: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -375,18 +497,60 @@ def pdhg_dual_point(sets: DiscSets, m: int, lam: float, w: np.ndarray, *, iterat
     ``1 / (omega C)`` for lam (C sets) and ``omega / (|S| + 1)`` for y_S.  Started at (``w``, ``lam``), y = 0.
     In float32 (``DiscSets.dot``, ``DiscSets.tdot``); the point it returns need not be feasible:
     ``fitted_dual_point`` repairs it, ``largest_set_sum`` checks it in float64."""
+    w, lam, _ = _pdhg(sets, m, lam, w, np.zeros(sets.n_sets, dtype=np.float32), iterations, omega)
+    return w.astype(float), lam
+
+
+def _pdhg(sets: DiscSets | SetRanges, m: int, lam: float, w: np.ndarray, y: np.ndarray, iterations: int,
+          omega: float) -> tuple[np.ndarray, float, np.ndarray]:
+    """``pdhg_dual_point`` started at the set multipliers ``y``: (w, lam, y), float32."""
     f32 = np.float32
     w = np.asarray(w, dtype=f32).copy()
-    size = np.diff(sets.indptr).astype(f32)
+    y = np.asarray(y, dtype=f32).copy()
+    size = sets.sizes().astype(f32)
     deg = np.maximum(sets.degrees().astype(f32), f32(1.0))
     tau, sigma = f32(1.0) / (f32(omega) * deg), f32(omega) / (size + f32(1.0))
     tau_lam = 1.0 / (omega * max(sets.n_sets, 1))
-    y = np.zeros(sets.n_sets, dtype=f32)
     for _ in range(iterations):
         w_new = np.clip(w + tau * (f32(1.0) - sets.tdot(y)), f32(0.0), f32(1.0))
         lam_new = max(0.0, lam + tau_lam * (float(y.sum(dtype=float)) - m))
         y = np.maximum(f32(0.0), y + sigma * (sets.dot(f32(2.0) * w_new - w) - f32(2.0 * lam_new - lam)))
         w, lam = w_new, lam_new
+    return w, lam, y
+
+
+def working_set_dual_point(sets: DiscSets, m: int, lam: float, w: np.ndarray, *, budget: int,
+                           margin: float = EXACT_DUAL_WORKING_MARGIN, block: int = EXACT_DUAL_WORKING_BLOCK,
+                           round_iterations: int = EXACT_DUAL_WORKING_ITERATIONS,
+                           omega: float = EXACT_DUAL_OMEGA) -> tuple[np.ndarray, float]:
+    """(w, lam): ``pdhg_dual_point`` run over working sets, for sets too dense for enough iterations over all.
+
+    A round keeps the blocks of ``block`` consecutive sets (the sets are ordered in compact cells, so a block's
+    discs are neighbours) holding a set whose sum of ``w`` lies within ``margin`` of ``lam`` or whose multiplier
+    is positive, and runs ``round_iterations`` of the method on their sets alone (``DiscSets.ranges``: views,
+    no copy), from the multipliers the last round left; a set that fills meanwhile enters at the next round.
+    ``budget`` counts set entries x iterations: a round costs a pass over every set (its sums) and its
+    iterations over the working entries.  The point need not be feasible for the sets left out:
+    ``fitted_dual_point`` repairs it on every set and ``largest_set_sum`` checks it there."""
+    f32 = np.float32
+    entries = int(sets.indptr[-1])
+    w = np.asarray(w, dtype=f32)
+    y = np.zeros(sets.n_sets, dtype=f32)
+    n_blocks = -(-sets.n_sets // block)
+    while budget > entries:
+        near = np.zeros(n_blocks * block, dtype=bool)
+        near[:sets.n_sets] = (sets.dot(w) >= f32((1.0 - margin) * lam)) | (y > 0)
+        edges = np.diff(np.concatenate([[0], near.reshape(n_blocks, block).any(axis=1).astype(np.int8), [0]]))
+        starts = np.flatnonzero(edges == 1) * block
+        work = sets.ranges(starts, np.minimum(np.flatnonzero(edges == -1) * block, sets.n_sets))
+        iterations = min(round_iterations, (budget - entries) // max(work.n_entries, 1))
+        if iterations < 1:
+            break
+        budget -= entries + iterations * work.n_entries
+        rows = work.rows()
+        w, lam, y_work = _pdhg(work, m, lam, w, y[rows], iterations, omega)
+        y[:] = 0.0
+        y[rows] = y_work
     return w.astype(float), lam
 
 
@@ -422,9 +586,13 @@ def exact_dual_point(sets: DiscSets, m: int, lam_start: float, *, iterations: in
     best_value, lam0, w0, t0 = min(starts, key=lambda s: s[0])
     if iterations == 0:
         return w0, t0, lam0
-    # at most EXACT_DUAL_ENTRY_ITERATIONS entries x iterations (denser fields get fewer iterations)
-    iterations = min(iterations, max(1, EXACT_DUAL_ENTRY_ITERATIONS // max(int(sets.indptr[-1]), 1)))
-    w, lam = pdhg_dual_point(sets, m, lam0, w0, iterations=iterations)
+    # at most EXACT_DUAL_ENTRY_ITERATIONS entries x iterations: over every set where that allows ``iterations``,
+    # over working sets on denser fields
+    entries = max(int(sets.indptr[-1]), 1)
+    if EXACT_DUAL_ENTRY_ITERATIONS // entries >= iterations:
+        w, lam = pdhg_dual_point(sets, m, lam0, w0, iterations=iterations)
+    else:
+        w, lam = working_set_dual_point(sets, m, lam0, w0, budget=EXACT_DUAL_ENTRY_ITERATIONS)
     w, t = fitted_dual_point(sets, lam, w=w)
     if value(w, t) < best_value:
         return w, t, lam
