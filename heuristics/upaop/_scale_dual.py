@@ -544,7 +544,7 @@ def working_set_dual_point(sets: DiscSets, m: int, lam: float, w: np.ndarray, *,
         starts = np.flatnonzero(edges == 1) * block
         work = sets.ranges(starts, np.minimum(np.flatnonzero(edges == -1) * block, sets.n_sets))
         iterations = min(round_iterations, (budget - entries) // max(work.n_entries, 1))
-        if iterations < 1:
+        if iterations < 1 or work.n_sets == 0:
             break
         budget -= entries + iterations * work.n_entries
         rows = work.rows()
