@@ -124,7 +124,7 @@ def test_the_pieces_products_equal_the_dense_products(monkeypatch, per_piece, pa
     monkeypatch.setattr(sd, "EXACT_DUAL_PARTS_ENTRIES", 100)
     sc = Scenario.large(600, 6, area_m=500.0, n_clusters=5, seed=4)
     sets = exact_disc_sets(sc.devices_m, _bound_radius_m(sc))
-    assert per_piece > 1000 or len(sets._row_chunks()) > 3
+    assert per_piece > 1000 or len(sets._blocks()[1]) > 3
     assert len(sets._groups()) == parts and all(sets._groups())
     dense = np.zeros((sets.n_sets, sets.n_devices))
     rows = np.repeat(np.arange(sets.n_sets), np.diff(sets.indptr))
@@ -151,7 +151,7 @@ def test_the_dual_point_does_not_depend_on_the_pieces(monkeypatch):
         monkeypatch.setattr(sd, "_ENTRIES_AT_ONCE", per_piece)
         sets = exact_disc_sets(sc.devices_m, _bound_radius_m(sc))
         found.append(exact_dual_point(sets, sc.n_hover_points, 12.0, iterations=30))
-        assert (per_piece > 1000) == (len(sets._row_chunks()) == 1)
+        assert (per_piece > 1000) == (len(sets._blocks()[1]) == 1)
     (w1, t1, lam1), (w2, t2, lam2) = found
     assert np.array_equal(w1, w2) and (t1, lam1) == (t2, lam2)
 

@@ -91,11 +91,26 @@ class _SetProducts:
         cache = getattr(self, "_group_cache", None)
         if cache is None:
             pieces = self._blocks()[1]
-            entries = np.cumsum([hi - lo for _, lo, hi, _ in pieces]) if pieces else np.zeros(1)
-            k = EXACT_DUAL_PARTS if entries[-1] > EXACT_DUAL_PARTS_ENTRIES else 1
-            part = np.minimum((entries - 1) * k // max(int(entries[-1]), 1), k - 1) if pieces else []
+            sizes = np.array([hi - lo for _, lo, hi, _ in pieces], dtype=np.int64)
+            total = int(sizes.sum())
+            k = EXACT_DUAL_PARTS if total > EXACT_DUAL_PARTS_ENTRIES else 1
+            part = np.minimum((np.cumsum(sizes) - 1) * k // max(total, 1), k - 1)
             cache = [[p for p, q in zip(pieces, part) if q == j] for j in range(k)]
             object.__setattr__(self, "_group_cache", cache)
+        return cache
+
+    def _blocks(self):
+        """(ones, [(rows, lo, hi, ptr)]): the 0/1 set x device matrix as float32 CSR pieces of about
+        ``_ENTRIES_AT_ONCE`` entries (entries ``indices[lo:hi]``, row pointers ``ptr``) over the row ranges of
+        ``_row_ranges``, built once (``_pieces``).  The pieces share ``indices`` and one array of ones, so they
+        add O(``_ENTRIES_AT_ONCE``) memory whatever the field's density: no float copy of the entries and no
+        transpose is ever built (at 400 million entries those took a dense field's bound over 8 GB).  Products
+        by scipy's sparse kernels directly, which accumulate into their output: a ``csr_matrix`` of a slice
+        would copy it."""
+        cache = getattr(self, "_cache", None)
+        if cache is None:
+            cache = _pieces(*self._row_ranges(), self.indices.dtype)
+            object.__setattr__(self, "_cache", cache)
         return cache
 
     def _product(self, v: np.ndarray, *, transpose: bool) -> np.ndarray:
@@ -177,23 +192,9 @@ class DiscSets(_SetProducts):
     def sizes(self) -> np.ndarray:
         return np.diff(self.indptr)
 
-    def _row_chunks(self):
-        """Slices of rows holding about ``_ENTRIES_AT_ONCE`` entries each (bounds the gathers' memory)."""
-        return [rows for rows, _, _, _ in self._blocks()[1]]
-
-    def _blocks(self):
-        """(ones, [(rows, lo, hi, ptr)]): the 0/1 set x device matrix as float32 CSR pieces of about
-        ``_ENTRIES_AT_ONCE`` entries (entries ``indices[lo:hi]``, row pointers ``ptr``), built once.  The pieces
-        share ``indices`` and one array of ones, so they add O(``_ENTRIES_AT_ONCE``) memory whatever the field's
-        density: no float copy of the entries and no transpose is ever built (at 400 million entries those took
-        a dense field's bound over 8 GB).  Products by scipy's sparse kernels directly, which accumulate into
-        their output: a ``csr_matrix`` of a slice would copy it."""
-        cache = getattr(self, "_cache", None)
-        if cache is None:
-            cache = _pieces(self.indptr, [0], [self.n_sets], self.indices.dtype) if self.n_sets else (
-                np.ones(0, dtype=np.float32), [])
-            object.__setattr__(self, "_cache", cache)
-        return cache
+    def _row_ranges(self):
+        """(row pointer, range starts, range stops) of the rows the products run over: every row."""
+        return self.indptr, [0], [self.n_sets]
 
     def sums(self, w: np.ndarray) -> np.ndarray:
         """Each set's sum of ``w``, float64, added in the order of its entries (the check of every bound)."""
@@ -247,12 +248,8 @@ class SetRanges(_SetProducts):
     def sizes(self) -> np.ndarray:
         return self.sets.sizes()[self.rows()]
 
-    def _blocks(self):
-        cache = getattr(self, "_cache", None)
-        if cache is None:
-            cache = _pieces(self.sets.indptr, self.starts, self.stops, self.sets.indices.dtype)
-            object.__setattr__(self, "_cache", cache)
-        return cache
+    def _row_ranges(self):
+        return self.sets.indptr, self.starts, self.stops
 
 
 def _map_parts(run, groups: list) -> list:
@@ -475,7 +472,7 @@ def fitted_dual_point(sets: DiscSets, lam: float, *, rounds: int = EXACT_DUAL_FI
     if sets.n_sets == 0 or lam <= 0:
         return np.zeros(n), 0.0
     if w is None:
-        d = sets.largest_holding(np.diff(sets.indptr).astype(np.float32))
+        d = sets.largest_holding(sets.sizes().astype(np.float32))
         w = np.minimum(1.0, lam / np.maximum(d, 1.0))
     w = np.asarray(w, dtype=np.float32)
     for _ in range(rounds - 1):
@@ -506,7 +503,7 @@ def _pdhg(sets: DiscSets | SetRanges, m: int, lam: float, w: np.ndarray, y: np.n
     """``pdhg_dual_point`` started at the set multipliers ``y``: (w, lam, y), float32."""
     f32 = np.float32
     w = np.asarray(w, dtype=f32).copy()
-    y = np.asarray(y, dtype=f32).copy()
+    y = np.asarray(y, dtype=f32)       # never written in place
     size = sets.sizes().astype(f32)
     deg = np.maximum(sets.degrees().astype(f32), f32(1.0))
     tau, sigma = f32(1.0) / (f32(omega) * deg), f32(omega) / (size + f32(1.0))
